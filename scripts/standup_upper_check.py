@@ -1,12 +1,13 @@
-"""The hierarchical stand-up learner's upper level alone: a perfect lower level below it.
+"""The hierarchical stand-up learner's upper level over a perfect or a learning lower level.
 
-Each sub-goal is executed by the bare servo (no noise, no actor learning: the lower level is
-perfect and deterministic), so whether a seed stands measures the upper level's search. Prints,
+By default each sub-goal is executed by the bare servo (no noise, no actor learning: the lower
+level is perfect and deterministic), so whether a seed stands measures the upper level's
+search; ``--learn --noise 0.1`` gives the experiment's learning lower level instead. Prints,
 per seed, the first trial that stood and how many stood. ``--set`` overrides any
-``HierarchicalConfig`` field (JSON values). One process; ~20-60 s per seed at 750 trials.
+``HierarchicalConfig`` field (JSON values). One process; ~10-30 s per seed at 750 trials.
 
-    .venv/bin/python scripts/standup_upper_check.py --seeds 0-5 --trials 750 \\
-        --set beta_rate=0 --set sub_rule='"gain"' --set deadline_terminal=true --set phase_speed=1
+    .venv/bin/python scripts/standup_upper_check.py --seeds 0-7 --trials 750 --learn --noise 0.1
+    .venv/bin/python scripts/standup_upper_check.py --seeds 0-11 --set subgoal_space='"X"'
 """
 
 from __future__ import annotations

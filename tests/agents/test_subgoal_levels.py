@@ -14,6 +14,7 @@ from hrlkit.agents.subgoal.lower import (
     passes_within,
 )
 from hrlkit.agents.subgoal.upper import (
+    JOINT_STEPS,
     STEPS,
     X_LOW,
     Grid,
@@ -77,7 +78,7 @@ def test_grid_cells_centres_and_steps() -> None:
     assert np.all(np.abs(g.centre(c) - X) <= 0.25 + 1e-12)
     assert g.cell(np.array([-9.0, -9.0, 9.0])) == g.cell(np.array([X_LOW[0], X_LOW[1], 2.59]))
     up = int(np.flatnonzero((STEPS == (0, 1, 0)).all(1))[0])
-    np.testing.assert_allclose(g.centre(g.neighbour(c, up)) - g.centre(c), [0, 0.5, 0])
+    np.testing.assert_allclose(g.centre(g.neighbour(c, STEPS[up])) - g.centre(c), [0, 0.5, 0])
     corner = g.cell(np.array(X_LOW))
     valid = g.valid(corner)
     assert valid.sum() == 7 and not valid[0]  # only steps with no negative component
@@ -89,6 +90,41 @@ def test_grid_cells_centres_and_steps() -> None:
     assert wide.centre(wide.cell(np.array([-1.7, 0.0, 0.0])))[0] == pytest.approx(-1.65)
     with pytest.raises(ConfigError):
         Grid(0.5, low=(1.0, -0.1, -0.1))
+    fine_m = Grid((0.25, 0.5, 0.5))  # a finer θm
+    assert fine_m.shape == (8, 7, 6)
+    assert fine_m.centre(fine_m.cell(np.array([-1.3, 0.1, 0.1]))).tolist() == [-1.275, 0.15, 0.15]
+    with pytest.raises(ConfigError):
+        Grid((0.25, 0.5, 2.0))
+
+
+def test_joint_space_sub_goals_are_eight_steps_and_stay() -> None:
+    assert len(JOINT_STEPS) == 9 and not JOINT_STEPS[0].any() and not JOINT_STEPS[:, 0].any()
+    assert len({tuple(d) for d in JOINT_STEPS}) == 9
+    cfg = HierarchicalConfig(step=1.0)
+    assert cfg.subgoal_space == "joints" and cfg.steps() is JOINT_STEPS
+    assert cfg.tolerance().tolist() == [math.inf, 0.5, 0.5]  # θm is not a target
+    assert HierarchicalConfig(subgoal_space="X").tolerance().tolist() == [0.5, 0.5, 0.5]
+    g = cfg.grid()
+    corner = g.cell(np.array([0.0, -0.5, -0.5]))
+    assert g.valid(corner, JOINT_STEPS).sum() == 4  # stay, and +1 in θ1, θ2 or both
+    with pytest.raises(ConfigError):
+        HierarchicalConfig(subgoal_space="angles")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError):
+        HierarchicalConfig(theta_m_step=-0.1)
+
+
+def test_a_joint_sub_goal_ignores_theta_m_and_the_final_goal_is_any_theta_m() -> None:
+    agent = HierarchicalStandUp(HierarchicalConfig(step=1.0, theta_m_step=0.25))
+    g, env = agent.grid, StandUp()
+    goal = g.cell(np.array([env.theta_m_upright, 0.0, 0.0]))
+    leaning = g.cell(np.array([env.theta_m_upright + 0.5, 0.0, 0.0]))
+    assert leaning != goal and agent._at_goal(leaning, goal)
+    assert not agent._at_goal(g.cell(np.array([env.theta_m_upright, 1.0, 0.0])), goal)
+    # a joint target reached whatever θm: the segment crosses θ2's box far from θm's
+    c = np.array([0.4, 1.0, 1.0])
+    a, b = np.array([-1.0, 1.0, 1.8]), np.array([-1.0, 1.0, 1.2])
+    assert passes_within(a, b, c, agent.config.tolerance())
+    assert not passes_within(a, b, c, 0.5)
 
 
 def test_upper_reward_eqs_4_1_to_4_3() -> None:
@@ -181,7 +217,7 @@ def test_phase_speed_adds_a_moving_flag_to_the_upper_state_but_not_to_the_module
     env = StandUp()
     obs, info = env.reset(seed=0)
     n = agent.grid.n_cells
-    assert agent.Q.shape == (4 * n, len(STEPS))
+    assert agent.Q.shape == (4 * n, len(JOINT_STEPS))
     x = agent.state(obs, info)
     moving = obs.copy()
     moving[5] = -1.5  # the knee at 1.5 rad/s
@@ -219,11 +255,11 @@ def test_servo_balance_reflex_shifts_the_targets_once_lifted() -> None:
 
 
 def test_upper_state_separates_sitting_from_lifted_and_the_final_goal_is_held() -> None:
-    agent = HierarchicalStandUp(HierarchicalConfig(step=1.0))
+    agent = HierarchicalStandUp(HierarchicalConfig(step=1.0, phase_speed=0.0))
     env = StandUp()
     obs, info = env.reset(seed=0)
     n = agent.grid.n_cells
-    assert agent.Q.shape == (2 * n, len(STEPS)) and np.all(agent.Q == 1.0)  # optimistic
+    assert agent.Q.shape == (2 * n, len(JOINT_STEPS)) and np.all(agent.Q == 1.0)  # optimistic
     x = agent.state(obs, info)
     assert x < n and agent.state(obs, {**info, "lifted": True}) == x + n
     assert agent.grid.centre(agent.grid.cell(np.array([env.theta_m_upright, 0.0, 0.0])))[
@@ -245,9 +281,11 @@ def test_with_a_bare_servo_lower_level_the_upper_level_can_find_a_way_up() -> No
     from hrlkit.agents.subgoal.actor_critic import ActorCriticConfig
 
     quiet = ActorCriticConfig(noise_sigma=0.0, eta_actor=0.0)
-    agent = HierarchicalStandUp(
-        HierarchicalConfig(beta_rate=0.0), LowerLevel(servo=Servo(kd=0.07), config=quiet)
-    )
+    seed_like = HierarchicalConfig(
+        beta_rate=0.0, sub_rule="higher", deadline_terminal=False, phase_speed=0.0,
+        subgoal_space="X", hold_explores=True, miss_ends_trial=False,
+    )  # fmt: skip
+    agent = HierarchicalStandUp(seed_like, LowerLevel(servo=Servo(kd=0.07), config=quiet))
     env, rng = StandUp(), np.random.default_rng(1)
     successes = [agent.trial(env, rng).success for _ in range(250)]
     assert successes.index(True) + 1 == 191 and sum(successes) > 30
@@ -262,9 +300,88 @@ def test_with_a_bare_servo_lower_level_gain_deadline_and_phase_find_a_way_up_soo
 
     quiet = ActorCriticConfig(noise_sigma=0.0, eta_actor=0.0)
     cfg = HierarchicalConfig(
-        beta_rate=0.0, sub_rule="gain", deadline_terminal=True, phase_speed=1.0
-    )
+        beta_rate=0.0, sub_rule="gain", deadline_terminal=True, phase_speed=1.0,
+        subgoal_space="X", hold_explores=True, miss_ends_trial=False,
+    )  # fmt: skip
     agent = HierarchicalStandUp(cfg, LowerLevel(servo=Servo(kd=0.07), config=quiet))
     env, rng = StandUp(), np.random.default_rng(3)
     successes = [agent.trial(env, rng).success for _ in range(650)]
     assert successes.index(True) + 1 == 553 and sum(successes) > 50
+
+
+def test_a_greedy_step_applies_no_noise_and_leaves_the_actor_unchanged() -> None:
+    env = StandUp()
+    obs, info = env.reset(seed=0)
+    module = LowerLevel(servo=Servo()).module(0, 1, env.dt)
+    ac = module.agent
+    ac.actor.weights[:] = np.random.default_rng(1).normal(0, 0.1, ac.actor.weights.shape)
+    before, v_before = ac.actor.weights.copy(), ac.critic.weights.copy()
+    np.testing.assert_array_equal(
+        ac.act(obs[:6], np.random.default_rng(0), False), ac.greedy(obs[:6])
+    )
+    here = np.array([info["theta_m"], obs[1], obs[2]])
+    rng = np.random.default_rng(0)
+    module.run_transition(env, obs, info, here, 0.5, rng, 0.2, 3.0, True, explore=False)
+    np.testing.assert_array_equal(ac.actor.weights, before)
+    assert not np.array_equal(ac.critic.weights, v_before)  # the critic still learns
+    module.run_transition(env, *env.reset(seed=0), here, 0.5, rng, 0.2, 3.0, True)
+    assert not np.array_equal(ac.actor.weights, before)  # exploring, it does learn
+
+
+def test_stay_holds_the_cells_joint_centre_until_the_sub_goal_times_out() -> None:
+    cfg = HierarchicalConfig(step=1.0, max_duration=0.2, trial_time=0.2)
+    agent = HierarchicalStandUp(cfg)
+    agent.Q[:, 1:] = -1.0  # only "stay" looks good
+    t = agent.trial(StandUp(), np.random.default_rng(0))
+    assert t.outcomes == ["timeout"] and t.duration == pytest.approx(0.2)
+    assert len(agent.lower.modules) == 1
+    ((from_id, to_id),) = agent.lower.modules
+    assert to_id == from_id % agent.grid.n_cells  # the module of the cell to itself
+
+
+def test_a_missed_sub_goal_ends_the_trial_as_a_failure() -> None:
+    assert JOINT_STEPS[1].tolist() == [0, 0, -1]
+
+    def run(miss_ends: bool) -> tuple[HierarchicalStandUp, object]:
+        cfg = HierarchicalConfig(max_duration=0.05, miss_ends_trial=miss_ends)
+        agent = HierarchicalStandUp(cfg)
+        agent.Q[:, :] = -1.0
+        agent.Q[:, 1] = 1.0  # knee −1: 0.77 rad to its cell from rest, not reached in 0.05 s
+        return agent, agent.trial(StandUp(), np.random.default_rng(0))
+
+    agent, t = run(True)
+    assert t.outcomes == ["timeout"] and not t.success and not t.fallen
+    assert t.duration == pytest.approx(0.05)
+    x0 = agent.state(*StandUp().reset())
+    assert agent.Q[x0, 1] == pytest.approx(0.8)  # terminal: (1 − α) · 1 + α · 0
+    _, t = run(False)
+    assert len(t.outcomes) > 1  # a new decision follows the miss
+
+
+@pytest.mark.slow
+def test_the_default_hierarchical_learner_stands_within_750_trials_in_most_seeds() -> None:
+    # The paper's claim at its budget, with the experiment's lower level (servo kd 0.07,
+    # σ_n = 0.1, actors learning): 9 of seeds 0-11 stood when this was written. ~4 min.
+    from hrlkit.agents.subgoal.actor_critic import ActorCriticConfig
+
+    stood = 0
+    for seed in range(12):
+        lower = LowerLevel(servo=Servo(kd=0.07), config=ActorCriticConfig(noise_sigma=0.1))
+        agent = HierarchicalStandUp(HierarchicalConfig(), lower)
+        env, rng = StandUp(), np.random.default_rng(seed)
+        stood += any(agent.trial(env, rng).success for _ in range(750))
+    assert stood >= 7
+
+
+def test_optimism_of_untried_sub_goals_fades_over_optimism_trials() -> None:
+    agent = HierarchicalStandUp(HierarchicalConfig(optimism_trials=4, trial_time=0.05))
+    env, rng = StandUp(), np.random.default_rng(0)
+    agent.trial(env, rng)
+    assert agent.tried.sum() == 1 and np.all(agent.Q[~agent.tried] == 1.0)  # trial 0: full
+    agent.trial(env, rng)
+    assert np.all(agent.Q[~agent.tried] == 0.75)
+    agent.n_trials = 10
+    agent.trial(env, rng)
+    assert np.all(agent.Q[~agent.tried] == 0.0)
+    with pytest.raises(ConfigError):
+        HierarchicalConfig(optimism_trials=-1)

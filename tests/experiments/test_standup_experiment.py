@@ -27,6 +27,7 @@ def test_standup_smoke_run(tmp_path: Path) -> None:
         "hierarchical/dX=0.5,servo",
         "hierarchical/dX=1,servo",
         "hierarchical/dX=1,servo,no_Rsub",
+        "hierarchical/dX=1,servo,subgoals_in_X",
         "hierarchical/dX=1,torque",
     ]
     assert summary["feasible_controller_stands"]
@@ -79,3 +80,17 @@ def test_a_killed_task_resumes_from_its_checkpoint_with_the_same_results(
     for k, column in whole.metrics.items():
         np.testing.assert_array_equal(resumed.metrics[k], column)
     assert resumed.data == whole.data
+
+
+def test_the_recorder_keeps_the_current_trials_qpos_and_is_otherwise_the_env() -> None:
+    from hrlkit.envs.standup import StandUp
+    from hrlkit.experiments.standup import Recorder
+
+    env = Recorder(StandUp())
+    assert env.dt == env.env.dt and env.L == StandUp.L
+    env.reset(seed=0)
+    env.step(np.ones(2))
+    env.step(np.ones(2))
+    assert len(env.qpos) == 3 and env.qpos[-1] == env.env.data.qpos.tolist()
+    env.reset(seed=0)
+    assert len(env.qpos) == 1

@@ -1,13 +1,16 @@
 """Morimoto & Doya (2001), Schlötzer §4: hierarchical vs flat learning of the stand-up robot.
 
-Conditions (task ``system/condition``): ``hierarchical/dX=<ΔX>[,servo][,no_Rsub]`` and
-``hierarchical/dX=<ΔX>,torque`` (the lower level's actor outputs the torque, or a correction
-around a PD servo towards the sub-goal's posture), ``flat/torque`` and ``flat/servo`` (the same
-servo towards the standing posture: the fair comparison for the servo conditions). Metrics per
-trial: ``success``, ``fallen``, ``max_height`` (m), ``duration`` (simulated s).
+Conditions (task ``system/condition``): ``hierarchical/dX=<ΔX>[,servo][,no_Rsub]``,
+``hierarchical/dX=<ΔX>[,servo],subgoals_in_X`` (the seed's 26 sub-goal steps in X rather than
+the default 9 in joint space) and ``hierarchical/dX=<ΔX>,torque`` (the lower level's actor
+outputs the torque, or a correction around a PD servo towards the sub-goal's posture),
+``flat/torque`` and ``flat/servo`` (the same servo towards the standing posture: the fair
+comparison for the servo conditions). Metrics per trial: ``success``, ``fallen``,
+``max_height`` (m), ``duration`` (simulated s); each learning task keeps the qpos and sub-goals
+of its first success (the filmstrip).
 
 The defaults (200 trials, 5 seeds) run in ~1.5 min on two cores; the paper's budget is
-``--set trials=750`` (~9 min on one core for 5 seeds). Learning tasks checkpoint every
+``--set trials=750`` (~14 min on two cores for 20 seeds). Learning tasks checkpoint every
 ``checkpoint_every`` trials, so ``hrlkit run standup --resume DIR`` continues a killed run with
 the same results.
 """
@@ -41,6 +44,28 @@ def feasible_controller() -> TriggeredPD:
         return TriggeredPD.load(path)
 
 
+class Recorder:
+    """StandUp as the learners see it, remembering the current trial's qpos at every control
+    step (for the filmstrip of a learner's first success); everything else is the env's."""
+
+    def __init__(self, env: StandUp) -> None:
+        self.env = env
+        self.qpos: list[list[float]] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.env, name)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        out = self.env.reset(**kwargs)
+        self.qpos = [self.env.data.qpos.tolist()]
+        return out
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        out = self.env.step(action)
+        self.qpos.append(self.env.data.qpos.tolist())
+        return out
+
+
 class StandUpConfig(ExperimentConfig):
     """Defaults small enough for minutes on two cores; ``trials=750`` is the paper's scale."""
 
@@ -51,7 +76,9 @@ class StandUpConfig(ExperimentConfig):
         0.5, gt=0, le=1.5, description="ΔX (rad) of the step-size ablation"
     )
     ablations: bool = Field(
-        True, description="also run the ΔX, no-R_sub and (with servo) bare-torque ablations"
+        True,
+        description="also run the ΔX, no-R_sub, sub-goals-in-X and (with servo) bare-torque "
+        "ablations",
     )
     servo: bool = Field(
         True,
@@ -116,6 +143,8 @@ class StandUpExperiment(Experiment):
             out[f"dX={other:g}{suffix}"] = (HierarchicalConfig(step=other), config.servo)
             no_sub = HierarchicalConfig(step=step, use_sub=False)
             out[f"dX={step:g}{suffix},no_Rsub"] = (no_sub, config.servo)
+            in_x = HierarchicalConfig(step=step, subgoal_space="X")
+            out[f"dX={step:g}{suffix},subgoals_in_X"] = (in_x, config.servo)
             if config.servo:
                 out[f"dX={step:g},torque"] = (HierarchicalConfig(step=step), False)
         return out
@@ -147,11 +176,18 @@ class StandUpExperiment(Experiment):
                 },
                 data={"qpos": r.qpos.tolist(), "dt": env.dt},
             )
-        env = StandUp(
-            hip_torque_limit=config.hip_torque_limit, knee_torque_limit=config.knee_torque_limit
+        env = Recorder(
+            StandUp(
+                hip_torque_limit=config.hip_torque_limit,
+                knee_torque_limit=config.knee_torque_limit,
+            )
         )
         rows: dict[str, list] = {k: [] for k in ("success", "fallen", "max_height", "duration")}
-        data: dict[str, Any] = {"first_success_subgoals": None}
+        data: dict[str, Any] = {
+            "first_success_subgoals": None,
+            "first_success_qpos": None,
+            "dt": env.dt,
+        }
         if task.system == "flat":
             learner = FlatActorCritic(
                 config=self.actor_critic(config),
@@ -186,6 +222,7 @@ class StandUpExperiment(Experiment):
             start = int(state["trial"])
             rows = {k: list(state["rows"][k]) for k in rows}
             data["first_success_subgoals"] = state["first_success_subgoals"]
+            data["first_success_qpos"] = state["first_success_qpos"]
             rng.bit_generator.state = state["rng"]
             restore(state)
         for k in range(start, config.trials):
@@ -194,8 +231,10 @@ class StandUpExperiment(Experiment):
             rows["fallen"].append(bool(t.fallen))
             rows["max_height"].append(float(t.max_height))
             rows["duration"].append(float(t.duration))
-            if t.success and data["first_success_subgoals"] is None and task.system != "flat":
-                data["first_success_subgoals"] = t.subgoals
+            if t.success and data["first_success_qpos"] is None:
+                data["first_success_qpos"] = env.qpos
+                if task.system != "flat":
+                    data["first_success_subgoals"] = t.subgoals
             if checkpoint is not None:
                 checkpoint.progress(k + 1, config.trials)
                 if (k + 1) % config.checkpoint_every == 0 and k + 1 < config.trials:
@@ -204,6 +243,7 @@ class StandUpExperiment(Experiment):
                             "trial": k + 1,
                             "rows": rows,
                             "first_success_subgoals": data["first_success_subgoals"],
+                            "first_success_qpos": data["first_success_qpos"],
                             "rng": rng.bit_generator.state,
                             **learned(),
                         }
@@ -242,6 +282,11 @@ class StandUpExperiment(Experiment):
                 "success_fraction": float(np.mean([r.metrics["success"].any() for r in rs])),
                 "per_seed": firsts,
                 "success_rate": float(np.mean([r.metrics["success"].mean() for r in rs])),
+                "final_success_rate": float(
+                    np.mean(
+                        [r.metrics["success"][-max(1, config.trials // 10) :].mean() for r in rs]
+                    )
+                ),
                 "mean_max_height": float(np.mean([r.metrics["max_height"].mean() for r in rs])),
             }
         feasible = results.get("feasible/controller/seed0")
@@ -259,15 +304,16 @@ class StandUpExperiment(Experiment):
     def figures(self, config: Any, run_dir: Path) -> list[Path]:
         from hrlkit.plots.standup import filmstrip, learning_curves
 
-        return learning_curves(run_dir) + filmstrip(run_dir)
+        default = "hierarchical/" + next(iter(self.conditions(config)))
+        return learning_curves(run_dir) + filmstrip(run_dir, prefer=default)
 
     def console(self, summary: dict[str, Any]) -> str:
         lines = [f"trials to first success (budget {summary['trial_budget']}; median [ci95]):"]
         for key, s in summary["conditions"].items():
             lines.append(
                 f"  {key:<32} {s['median']:>6.0f} [{s['ci95'][0]:.0f}, {s['ci95'][1]:.0f}]"
-                f"  seeds succeeding {s['success_fraction']:.0%}  mean max head height"
-                f" {s['mean_max_height']:.2f} m"
+                f"  seeds succeeding {s['success_fraction']:.0%}  last 10% of trials standing"
+                f" {s['final_success_rate']:.0%}  mean max head height {s['mean_max_height']:.2f} m"
             )
         lines.append(f"feasible controller stands: {summary['feasible_controller_stands']}")
         return "\n".join(lines)

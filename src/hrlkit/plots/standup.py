@@ -83,20 +83,31 @@ def stick(qpos: np.ndarray) -> np.ndarray:
     return np.array([ankle + TOE * foot, ankle + HEEL * foot, ankle, knee_pt, hip_pt, head])
 
 
-def filmstrip(run_dir: Path) -> list[Path]:
+def filmstrip(run_dir: Path, prefer: str = "") -> list[Path]:
     """Stick figures of a successful stand-up over time (after Schlötzer Fig. 4.2).
 
-    A learner's motion is not recorded, so the figure shows the feasible controller's motion
-    and, when a hierarchical seed stood, the sub-goal sequence of its first success."""
+    The motion of a learner's first success with its sub-goal sequence: the first seed of
+    the condition ``prefer`` (``system/condition``) that stood, else of any hierarchical then
+    flat condition; if no learner stood, the feasible controller's motion."""
     run = RunDir(run_dir)
-    record = json.loads((run.tasks_dir / "feasible__controller__seed0.json").read_text())
-    qpos, dt = np.array(record["data"]["qpos"]), record["data"]["dt"]
-    subgoals = None
-    for path in sorted(run.tasks_dir.glob("hierarchical__*.json")):
-        sg = json.loads(path.read_text())["data"].get("first_success_subgoals")
-        if sg:
-            subgoals, source = sg, path.stem.replace("__", "/")
-            break
+    records = [json.loads(p.read_text()) for p in sorted(run.tasks_dir.glob("*.json"))]
+    stood = [r for r in records if r["data"].get("first_success_qpos")]
+    stood.sort(
+        key=lambda r: (
+            f"{r['system']}/{r['condition']}" != prefer, r["system"] != "hierarchical",
+            r["condition"], r["seed_index"],
+        )
+    )  # fmt: skip
+    if stood:
+        record = stood[0]
+        qpos, dt = np.array(record["data"]["first_success_qpos"]), record["data"]["dt"]
+        subgoals = record["data"].get("first_success_subgoals")
+        title = f"First success of {record['task_id']}"
+    else:
+        record = json.loads((run.tasks_dir / "feasible__controller__seed0.json").read_text())
+        qpos, dt = np.array(record["data"]["qpos"]), record["data"]["dt"]
+        subgoals = None
+        title = "No learner stood: the feasible controller (TriggeredPD fixture) instead"
     fig, ax = plt.subplots(figsize=(12, 3.2))
     frames = np.linspace(0, len(qpos) - 1, 12).astype(int)
     for i, f in enumerate(frames):
@@ -108,12 +119,9 @@ def filmstrip(run_dir: Path) -> list[Path]:
     ax.axhline(0, color="0.5", lw=1)
     ax.set_aspect("equal")
     ax.set_axis_off()
-    title = "Feasible controller (TriggeredPD fixture), stand-up from the nominal start"
-    if subgoals is None:
-        title += " — no learner stood, so no learned motion or sub-goal sequence is shown"
-    else:
-        seq = " → ".join("(" + ", ".join(f"{v:.2f}" for v in s) + ")" for s in subgoals)
-        title += f"\nsub-goals (θm, θ1, θ2) of the first success of {source}: {seq}"
+    if subgoals:
+        seq = " → ".join(f"({s[1]:.1f}, {s[2]:.1f})" for s in subgoals)
+        title += f"\nits sub-goals' joint targets (θ1, θ2) in rad: {seq}"
     ax.set_title(title, fontsize=8)
     fig.tight_layout()
     return _save(fig, run.figures_dir, "filmstrip")

@@ -75,8 +75,8 @@ class ContinuousActorCritic:
     """Doya's continuous-time actor-critic TD(λ) (see the module docstring for the equations).
 
     ``critic`` has one output, ``actor`` one per action dimension; both read the same state
-    vector. Learned state: ``critic.weights`` (v), ``actor.weights`` (w), traces ``e`` and the
-    current noise ``n``.
+    vector. Learned state: ``critic.weights`` (v), ``actor.weights`` (w), traces ``e``, the
+    OU process ``n`` and the noise last applied, ``noise`` (n, or 0 on a greedy step).
     """
 
     critic: NRBF
@@ -103,6 +103,7 @@ class ContinuousActorCritic:
         self.gamma = 1.0 - self.dt / self.config.tau
         self.e = np.zeros(self.critic.n_features)
         self.n = np.zeros(self.u_max.size)
+        self.noise = self.n
         self._noise_decay = math.exp(-self.dt / self.config.noise_tau)
         self._shared_basis = _same_basis(self.actor, self.critic)
 
@@ -110,6 +111,7 @@ class ContinuousActorCritic:
         """Clear the traces and draw the noise from its stationary distribution."""
         self.e[:] = 0.0
         self.n = rng.normal(0.0, self.config.noise_sigma, self.u_max.size)
+        self.noise = self.n
 
     def value(self, x: np.ndarray) -> float:
         """V(x)."""
@@ -125,11 +127,17 @@ class ContinuousActorCritic:
             return self.actor.weights @ self.critic.features(x)
         return self.actor.value(x)
 
-    def act(self, x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Advance the noise one step and return u = u_max · tanh(A(x) + n)."""
+    def act(self, x: np.ndarray, rng: np.random.Generator, explore: bool = True) -> np.ndarray:
+        """Advance the noise one step and return u = u_max · tanh(A(x) + noise); with
+        ``explore=False`` the greedy u_max · tanh(A(x)) (no noise: the actor does not learn
+        from the step, the critic does)."""
+        if not explore:
+            self.noise = np.zeros(self.u_max.size)
+            return self.greedy(x)
         s = self.config.noise_sigma * math.sqrt(1.0 - self._noise_decay**2)
         self.n = self._noise_decay * self.n + s * rng.standard_normal(self.u_max.size)
-        return self.u_max * np.tanh(self._actor_value(x) + self.n)
+        self.noise = self.n
+        return self.u_max * np.tanh(self._actor_value(x) + self.noise)
 
     def update(
         self, x: np.ndarray, r: float, x_next: np.ndarray, terminal_value: float | None = None
@@ -148,7 +156,7 @@ class ContinuousActorCritic:
         delta = r + (self.gamma * v_next - v) / self.dt
         cfg = self.config
         _learn(
-            self.e, b, b_actor, self.critic.weights[0], self.actor.weights, self.n,
+            self.e, b, b_actor, self.critic.weights[0], self.actor.weights, self.noise,
             delta * self.dt, 1.0 - self.dt / cfg.kappa, self.dt, cfg.eta_critic, cfg.eta_actor,
         )  # fmt: skip
         return float(delta)

@@ -45,18 +45,22 @@ def upper_state(obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
     return np.array([info["theta_m"], obs[1], obs[2]])
 
 
-def passes_within(a: np.ndarray, b: np.ndarray, centre: np.ndarray, tolerance: float) -> bool:
-    """Whether the straight segment from ``a`` to ``b`` meets the open box ‖X − centre‖∞ <
-    ``tolerance`` (the slab test: the parameter ranges in which each coordinate is inside the
-    box must overlap within [0, 1])."""
+def passes_within(
+    a: np.ndarray, b: np.ndarray, centre: np.ndarray, tolerance: float | np.ndarray
+) -> bool:
+    """Whether the straight segment from ``a`` to ``b`` meets the open box |X_i − centre_i| <
+    ``tolerance`` (one number, or one per component; ``inf`` ignores a component) (the slab
+    test: the parameter ranges in which each coordinate is inside the box must overlap within
+    [0, 1])."""
     lo, hi = 0.0, 1.0
-    for ai, bi, ci in zip(a, b, centre, strict=True):
+    tolerances = np.broadcast_to(tolerance, len(centre))
+    for ai, bi, ci, tol in zip(a, b, centre, tolerances, strict=True):
         d = bi - ai
         if d == 0.0:
-            if not abs(ai - ci) < tolerance:
+            if not abs(ai - ci) < tol:
                 return False
             continue
-        t0, t1 = (ci - tolerance - ai) / d, (ci + tolerance - ai) / d
+        t0, t1 = (ci - tol - ai) / d, (ci + tol - ai) / d
         lo, hi = max(lo, min(t0, t1)), min(hi, max(t0, t1))
         if not lo < hi:
             return False
@@ -170,18 +174,20 @@ class SubgoalModule:
         obs: np.ndarray,
         info: dict[str, Any],
         subgoal: np.ndarray,
-        tolerance: float,
+        tolerance: float | np.ndarray,
         rng: np.random.Generator,
         max_duration: float,
         deadline: float,
         hold: bool = False,
+        explore: bool = True,
     ) -> Transition:
         """Drive ``env`` from (obs, info) towards X̃ = ``subgoal``, learning on every step.
 
         Stops when X passes within ``tolerance`` of X̃ (:func:`passes_within`, between two
         control steps), on falling or standing, after ``max_duration`` seconds, or when the
         trial's clock reaches ``deadline`` (s); the last two are timeouts. With ``hold`` (the
-        final goal) arriving does not end it: only standing, falling or a timeout do.
+        final goal) arriving does not end it: only standing, falling or a timeout do. With
+        ``explore=False`` the actor acts greedily (no noise).
         """
         agent, rw = self.agent, self.rewards
         agent.begin_episode(rng)
@@ -190,7 +196,7 @@ class SubgoalModule:
         X_before = upper_state(obs, info)
         outcome: Outcome = "timeout"
         while True:
-            u = agent.act(x, rng)
+            u = agent.act(x, rng, explore)
             if self.servo is not None:
                 u = self.servo.torque(obs, subgoal[1:], u, info["lifted"])
             obs, _, _, _, info = env.step(u)

@@ -2,10 +2,11 @@
 
 The upper level sees X = (θm, θ1, θ2) on a coarse grid of cells of side ΔX (aligned so that
 the upright joint angles are a cell centre) and whether the seat has left the floor. Its
-actions are sub-goals: a step of −ΔX, 0 or +ΔX in each component (26 steps, no "stay"),
-whose target X̃ is the centre of the neighbouring cell. It learns with Peng's Q(λ)
+actions are sub-goals: in the seed, a step of −ΔX, 0 or +ΔX in each component of X (26
+steps, no "stay", ``subgoal_space="X"``), whose target X̃ is the centre of the neighbouring
+cell. It learns with Peng's Q(λ)
 (Schlötzer section 4.3.2) over sub-goal transitions, choosing by Boltzmann selection
-(Eq. 4.6) with a rising β. Its reward for one transition (Eqs. 4.1–4.3)::
+(Eq. 4.6) with a β that may rise (``beta_rate``). Its reward for one transition (Eqs. 4.1–4.3)::
 
     R_T = R_main + R_sub
     R_main = 1 on standing, else 0
@@ -14,12 +15,17 @@ whose target X̃ is the centre of the neighbouring cell. It learns with Peng's Q
 (Y the head height, L the robot's length). ``use_sub=False`` drops R_sub (an ablation).
 
 Where this departs from the seed, and why (each measured; see :class:`HierarchicalConfig`):
-R_sub is paid only for a sub-goal reached with the head higher than before in the trial
-(``sub_rule``; paid for every arrival, sitting and shuffling pays more than standing); Y is
-capped at L (a hop is not progress); the state includes the seat's contact (``lifted_state``;
-X alone aliases sitting and crouching on the feet); on its feet in the final goal's cell the
-final goal is held for the rest of the trial (``final_goal_holds``); Q starts optimistic with
-a high β (``q_init``, ``beta0``) so the search over sub-goals is systematic.
+a sub-goal sets the joints only, a step of −ΔX, 0 or +ΔX in θ1 and θ2 or "stay", 9 actions
+(``subgoal_space``; θm is not actuated, and the seed's 26 steps in X searched worse); R_sub
+is paid as the rise of Eq. 4.3's value over the best height so far (``sub_rule``; paid for
+every arrival, sitting and shuffling pays more than standing, and paid for every new height,
+a fall in small rises pays more than standing); Y is capped at L (a hop is not progress);
+the state includes the seat's contact and whether the robot moves (``lifted_state``,
+``phase_speed``; X alone aliases sitting with crouching on the feet, and rest with swing);
+the trial's end is terminal (``deadline_terminal``); on its feet in the final goal's cell
+the final goal is held for the rest of the trial (``final_goal_holds``), greedily
+(``hold_explores``); Q starts optimistic with a high β (``q_init``, ``beta0``) so the search
+over sub-goals is systematic.
 """
 
 from __future__ import annotations
@@ -41,22 +47,26 @@ from hrlkit.errors import ConfigError
 #: The box of X = (θm, θ1, θ2) (rad) that the grid covers; X outside is put in the edge cell.
 X_LOW = (-1.4, -0.1, -0.1)
 X_HIGH = (0.6, 3.0, 2.6)
-#: The 26 sub-goal steps in cell units.
+#: The 26 sub-goal steps in X, in cell units (no "stay").
 STEPS = np.array([s for s in itertools.product((-1, 0, 1), repeat=3) if any(s)], dtype=np.int64)
+#: The 9 sub-goal steps in joint space (θ1, θ2), in cell units, the first (0, 0): "stay".
+JOINT_STEPS = np.array([(0, *s) for s in itertools.product((0, -1, 1), repeat=2)], dtype=np.int64)
 
 
 @dataclass(frozen=True)
 class Grid:
     """The upper level's coarse discretisation of the box [``low``, ``high``] of X into cells
-    of side ``step`` (ΔX, rad)."""
+    of side ``step`` (ΔX, rad; one number, or one per component of X)."""
 
-    step: float
+    step: float | tuple[float, float, float]
     low: tuple[float, float, float] = X_LOW
     high: tuple[float, float, float] = X_HIGH
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.step) and 0 < self.step <= 1.5):
+        steps = np.broadcast_to(np.asarray(self.step, dtype=np.float64), 3)
+        if not (np.all(np.isfinite(steps)) and np.all(steps > 0) and np.all(steps <= 1.5)):
             raise ConfigError(f"the upper level's step dX must be in (0, 1.5] rad, got {self.step}")
+        object.__setattr__(self, "steps", steps.copy())
         if not (
             len(self.low) == len(self.high) == 3
             and all(lo < hi for lo, hi in zip(self.low, self.high, strict=False))
@@ -69,8 +79,8 @@ class Grid:
     def shape(self) -> tuple[int, ...]:
         """Cells per dimension."""
         return tuple(
-            math.ceil((hi - lo) / self.step - 1e-9)
-            for lo, hi in zip(self.low, self.high, strict=True)
+            math.ceil((hi - lo) / d - 1e-9)
+            for lo, hi, d in zip(self.low, self.high, self.steps, strict=True)
         )
 
     @property
@@ -79,24 +89,26 @@ class Grid:
 
     def cell(self, X: np.ndarray) -> int:
         """The index of the cell that holds X (clipped into the box)."""
-        idx = np.floor((np.asarray(X) - self.low) / self.step).astype(np.int64)
+        idx = np.floor((np.asarray(X) - self.low) / self.steps).astype(np.int64)
         idx = np.clip(idx, 0, np.array(self.shape) - 1)
         return int(np.ravel_multi_index(tuple(idx), self.shape))
 
     def centre(self, cell: int) -> np.ndarray:
         """The centre of a cell, in X."""
-        return np.array(self.low) + (np.array(np.unravel_index(cell, self.shape)) + 0.5) * self.step
+        return (
+            np.array(self.low) + (np.array(np.unravel_index(cell, self.shape)) + 0.5) * self.steps
+        )
 
-    def neighbour(self, cell: int, action: int) -> int:
-        """The cell one sub-goal step ``action`` away, or -1 outside the grid."""
-        idx = np.array(np.unravel_index(cell, self.shape)) + STEPS[action]
+    def neighbour(self, cell: int, step: np.ndarray) -> int:
+        """The cell one sub-goal ``step`` (cell units per component) away, or -1 outside."""
+        idx = np.array(np.unravel_index(cell, self.shape)) + step
         if np.any(idx < 0) or np.any(idx >= self.shape):
             return -1
         return int(np.ravel_multi_index(tuple(idx), self.shape))
 
-    def valid(self, cell: int) -> np.ndarray:
-        """Which of the 26 steps stay in the grid."""
-        return np.array([self.neighbour(cell, a) >= 0 for a in range(len(STEPS))])
+    def valid(self, cell: int, steps: np.ndarray = STEPS) -> np.ndarray:
+        """Which of ``steps`` stay in the grid."""
+        return np.array([self.neighbour(cell, d) >= 0 for d in steps])
 
 
 def sub_reward(Y: float, L: float) -> float:
@@ -131,7 +143,7 @@ class HierarchicalConfig:
     ``scripts/standup_subgoal_search.py``), at 0.5 rad ~9."""
     use_sub: bool = True
     """Whether the upper level gets the supplementary reward R_sub (Eq. 4.3)."""
-    sub_rule: Literal["every", "once", "higher", "gain"] = "higher"
+    sub_rule: Literal["every", "once", "higher", "gain"] = "gain"
     """Which reached sub-goals pay R_sub. ``every``: each arrival (the seed's literal
     reading); ``once``: each sub-goal at most once per trial; ``higher``: only a sub-goal
     reached with the head higher than at every earlier one in the trial (and than at the
@@ -145,7 +157,9 @@ class HierarchicalConfig:
     along falling sequences, and the search stops). ``gain``: as ``higher`` but paying only
     the rise of Eq. 4.3's value over its value at the best height so far, 0.25 · ΔY/L (Eq.
     4.3 as a potential), so R_sub sums to at most 0.25 · (L − Y₀)/L ≈ 0.13 over a trial and
-    standing is worth far more than any fall."""
+    standing is worth far more than any fall. (Tried and not kept: potential-based shaping
+    with Eq. 4.3's value as the potential, γΦ(s') − Φ(s) with Φ = 0 after the trial's end,
+    stood in 6/12 seeds, 4/12 with Φ × 4; with optimistic Q the rule matters little.)"""
     alpha: float = 0.2
     """Q(λ) learning rate."""
     gamma: float = 0.99
@@ -157,8 +171,10 @@ class HierarchicalConfig:
     """Boltzmann β on the first trial. High, with optimistic ``q_init``: the search is then
     systematic (an untried sub-goal looks best until tried). From β = 1 (near uniform over
     26 sub-goals) no seed stood in 750 trials."""
-    beta_rate: float = 0.02
-    """β rises by this much per trial ..."""
+    beta_rate: float = 0.0
+    """β rises by this much per trial (the seed: a rising β) ... Held (0) by default: with
+    the other defaults, rising by 0.02 per trial to 40 stood in 3/12 seeds within 750
+    trials, held at 20 in 7/8 (seeds 0-7) and 5/12 (seeds 8-19)."""
     beta_max: float = 40.0
     """... up to this."""
     final_goal_holds: bool = True
@@ -182,31 +198,84 @@ class HierarchicalConfig:
     (the fold's rock, the hip's braking before the final goal)."""
     trial_time: float = 3.0
     """Length of a trial (s), the env's time limit."""
-    deadline_terminal: bool = False
+    deadline_terminal: bool = True
     """Whether the transition that ends at the trial's time limit is terminal for Q(λ) (value
     0) rather than bootstrapped. Bootstrapped, a sub-goal that times out where it started
     (a wait, seated) keeps Q ≈ γ · max Q of its own state, so with optimistic ``q_init`` a
     seated wait keeps looking as good as untried sub-goals (measured with a bare-servo lower
     level: trials that sit out the 3 s until the end). The trial is the task's episode, so
     its end is terminal."""
-    phase_speed: float = 0.0
+    phase_speed: float = 1.0
     """If > 0, the upper level's state also says whether the robot is moving: whether the
     fastest joint rate max |θ̇i| exceeds this (rad/s). The cells alias a robot at rest and
     one swinging through the same angles, which need different sub-goals (velocity is not in
-    X). 0: no such flag (the paper's X)."""
+    X). 0: no such flag (the paper's X). With a bare-servo lower level the three of
+    ``sub_rule="gain"``, ``deadline_terminal`` and this flag stood in 6/12 seeds within 750
+    trials, none of them in 1/12."""
+
+    subgoal_space: Literal["X", "joints"] = "joints"
+    """What a sub-goal sets. ``X``: a target for all of X = (θm, θ1, θ2), one of the 26 steps
+    of ΔX (the seed). ``joints``: a target for the joints (θ1, θ2) only, one of 8 steps of ΔX
+    or "stay" (hold the current cell's joint centre for ``max_duration``): 9 actions. θm is
+    not actuated (it follows from the joints and the body's rocking), so a θm target is
+    reached or not by the dynamics alone, and 17 of the 26 steps (valid ones) differ from
+    another only in it; θm stays in the state. Measured (750 trials, lower level learning
+    with σ_n = 0.1 and a greedy hold): ``joints`` stood in 7/8 seeds, ``X`` in 4/8."""
+    theta_m_step: float = 0.0
+    """The state grid's cell size in θm (rad); 0: ``step``. θm says where the centre of mass
+    is over the foot, the balance the final goal needs; at 1 rad it has two cells."""
+
+    optimism_trials: int = 0
+    """If > 0, the optimism of untried sub-goals fades: at the start of trial k, every
+    (state, sub-goal) never chosen has Q = ``q_init`` · max(0, 1 − k/``optimism_trials``), so
+    the search turns into exploitation of what it has found. 0: untried stay at ``q_init``."""
+    miss_ends_trial: bool = True
+    """Whether a sub-goal not reached within ``max_duration`` ends the trial as a failure
+    (R_T = 0, terminal; Eq. 4.3's "failure") rather than being followed by a new decision.
+    "stay" and the final goal end by time and are not misses. Measured with the other
+    defaults (750 trials, σ_n = 0.1): 9/12 (seeds 0-11) and 6/12 (seeds 12-23) stood, against
+    5/12 on seeds 12-23 with a new decision after a miss; with it, ``q_init`` 0.5 or 0.3 or
+    α = 0.5 stood in 1-2/12 (seeds 0-11): the search depends on strong optimism."""
+    hold_explores: bool = False
+    """Whether the final goal's module explores (adds its actor's noise) while it holds the
+    final goal. Standing still needs precise balance, and noise there topples a robot that
+    has arrived: with σ_n = 0.1 and sub-goals in joint space, exploring there stood in 0/8
+    seeds within 750 trials, greedy in 7/8. False: it acts greedily there (its critic still
+    learns; its actor, which learns from the noise, does not)."""
 
     def grid(self) -> Grid:
         """The grid of cells of side ΔX over X, aligned so that the standing posture
         (θ1, θ2) = (0, 0) is the centre of a cell: its sub-goal is then exactly upright."""
-        return Grid(self.step, low=(X_LOW[0], -self.step / 2, -self.step / 2))
+        dm = self.theta_m_step or self.step
+        return Grid((dm, self.step, self.step), low=(X_LOW[0], -self.step / 2, -self.step / 2))
+
+    def steps(self) -> np.ndarray:
+        """The sub-goal steps (actions) in cell units of X."""
+        return STEPS if self.subgoal_space == "X" else JOINT_STEPS
+
+    def tolerance(self) -> np.ndarray:
+        """How close X must pass to a sub-goal per component: half a cell (inf: not set)."""
+        half = self.grid().steps / 2
+        if self.subgoal_space == "joints":
+            half[0] = np.inf
+        return half
 
     def __post_init__(self) -> None:
         if not (0 < self.alpha <= 1 and 0 <= self.gamma <= 1 and 0 <= self.lam <= 1):
             raise ConfigError("HierarchicalConfig needs 0 < alpha <= 1 and gamma, lam in [0, 1]")
+        if not self.optimism_trials >= 0:
+            raise ConfigError("HierarchicalConfig optimism_trials must be >= 0 (0: no fading)")
         if not (math.isfinite(self.phase_speed) and self.phase_speed >= 0):
             raise ConfigError("HierarchicalConfig phase_speed must be >= 0 rad/s")
         if not (self.max_duration > 0 and self.trial_time > 0):
             raise ConfigError("HierarchicalConfig max_duration and trial_time must be > 0 s")
+        if not (math.isfinite(self.theta_m_step) and 0 <= self.theta_m_step <= 1.5):
+            raise ConfigError("HierarchicalConfig theta_m_step must be in [0, 1.5] rad (0: step)")
+        if self.subgoal_space not in ("X", "joints"):
+            raise ConfigError(
+                f"HierarchicalConfig subgoal_space must be 'X' or 'joints', "
+                f"got {self.subgoal_space!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -245,8 +314,11 @@ class HierarchicalStandUp:
         # splits the upper level's choices, not the transitions' controllers
         self._module_states = self.n_states
         self.n_states *= 2 if cfg.phase_speed > 0 else 1
-        self.Q = np.full((self.n_states, len(STEPS)), cfg.q_init)
-        self.traces = Traces.empty(self.n_states, len(STEPS))
+        self.steps = cfg.steps()
+        self._tolerance = cfg.tolerance()
+        self.Q = np.full((self.n_states, len(self.steps)), cfg.q_init)
+        self.traces = Traces.empty(self.n_states, len(self.steps))
+        self.tried = np.zeros(self.Q.shape, dtype=bool)
         beta = Schedule(cfg.beta0, "linear", cfg.beta_rate, limit=cfg.beta_max, per="episode")
         self._exploration = Boltzmann(beta).as_array()
         self.n_trials = 0
@@ -263,18 +335,23 @@ class HierarchicalStandUp:
         best_y = info["Y"]  # the head height to beat under sub_rule "higher"
         max_y = info["Y"]
         traces_clear(self.traces)
+        if cfg.optimism_trials > 0:
+            fade = max(0.0, 1.0 - self.n_trials / cfg.optimism_trials)
+            self.Q[~self.tried] = cfg.q_init * fade
         goal = self.grid.cell(np.array([env.theta_m_upright, 0.0, 0.0]))
         while True:
             cell = x % self.grid.n_cells
-            valid = self.grid.valid(cell)
+            valid = self.grid.valid(cell, self.steps)
             u, _ = select_action(self.Q[x], valid, self._exploration, self.n_trials, rng)
-            to = self.grid.neighbour(cell, u)
+            self.tried[x, u] = True
+            to = self.grid.neighbour(cell, self.steps[u])
             target = self.grid.centre(to)
             module = self.lower.module(x % self._module_states, to, env.dt)
-            hold = cfg.final_goal_holds and to == goal
+            final = cfg.final_goal_holds and self._at_goal(to, goal)
             tr = module.run_transition(
-                env, obs, info, target, cfg.step / 2, rng,
-                cfg.trial_time if hold else cfg.max_duration, cfg.trial_time, hold,
+                env, obs, info, target, self._tolerance, rng,
+                cfg.trial_time if final else cfg.max_duration, cfg.trial_time,
+                final or to == cell, cfg.hold_explores or not final,
             )  # fmt: skip
             obs, info = tr.obs, tr.info
             max_y = max(max_y, info["Y"])
@@ -286,25 +363,27 @@ class HierarchicalStandUp:
             held: Transition | None = None
             if (
                 cfg.final_goal_holds
-                and not hold
+                and not final
                 and tr.outcome in ("reached", "timeout")
                 and info["lifted"]
-                and x_next % self.grid.n_cells == goal
+                and self._at_goal(x_next % self.grid.n_cells, goal)
                 and info["time"] < cfg.trial_time - 1e-9
             ):
                 # On its feet in the final goal's cell: the final goal is achieved once held,
                 # so its module holds it for the rest of the trial (no further decision).
                 held = self.lower.module(x_next % self._module_states, goal, env.dt).run_transition(
-                    env, obs, info, self.grid.centre(goal), cfg.step / 2, rng,
-                    cfg.trial_time, cfg.trial_time, True,
+                    env, obs, info, self.grid.centre(goal), self._tolerance, rng,
+                    cfg.trial_time, cfg.trial_time, True, cfg.hold_explores,
                 )  # fmt: skip
                 obs, info = held.obs, held.info
                 max_y = max(max_y, info["Y"])
                 subgoals.append(self.grid.centre(goal).tolist())
                 outcomes.append(held.outcome)
                 x_next = self.state(obs, info)
-            ended = tr.outcome in ("stood", "fallen") or held is not None
             out_of_time = info["time"] >= cfg.trial_time - 1e-9
+            missed = tr.outcome == "timeout" and to != cell and not final and not out_of_time
+            ended = tr.outcome in ("stood", "fallen") or held is not None
+            ended = ended or (missed and held is None and cfg.miss_ends_trial)
             terminal = ended or (out_of_time and cfg.deadline_terminal)
             discount = 0.0 if terminal else cfg.gamma
             if cfg.sub_rule == "every":
@@ -335,6 +414,14 @@ class HierarchicalStandUp:
         return HierarchicalTrial(
             tr.outcome == "stood", tr.outcome == "fallen", info["time"], max_y, subgoals, outcomes
         )
+
+    def _at_goal(self, cell: int, goal: int) -> bool:
+        """Whether ``cell`` is the final goal's: the same cell, or under ``subgoal_space``
+        ``joints`` the same joint cell (θm is not a target there)."""
+        if self.config.subgoal_space == "X":
+            return cell == goal
+        shape = self.grid.shape
+        return np.unravel_index(cell, shape)[1:] == np.unravel_index(goal, shape)[1:]
 
     def state(self, obs: np.ndarray, info: dict[str, Any]) -> int:
         """The upper level's state: X's cell, plus n_cells if lifted (``lifted_state``), plus
