@@ -125,7 +125,7 @@ def main() -> None:
             ux = (cell, bool(info["lifted"])) if args.lifted_state else cell
             actions = [policy[ux]] if args.stationary and ux in policy else range(len(STEPS))
             for a in actions:
-                to = grid.neighbour(cell, a)
+                to = grid.neighbour(cell, STEPS[a])
                 if to < 0:
                     continue
                 env.set_state(state)

@@ -371,17 +371,3 @@ def test_the_default_hierarchical_learner_stands_within_750_trials_in_most_seeds
         env, rng = StandUp(), np.random.default_rng(seed)
         stood += any(agent.trial(env, rng).success for _ in range(750))
     assert stood >= 7
-
-
-def test_optimism_of_untried_sub_goals_fades_over_optimism_trials() -> None:
-    agent = HierarchicalStandUp(HierarchicalConfig(optimism_trials=4, trial_time=0.05))
-    env, rng = StandUp(), np.random.default_rng(0)
-    agent.trial(env, rng)
-    assert agent.tried.sum() == 1 and np.all(agent.Q[~agent.tried] == 1.0)  # trial 0: full
-    agent.trial(env, rng)
-    assert np.all(agent.Q[~agent.tried] == 0.75)
-    agent.n_trials = 10
-    agent.trial(env, rng)
-    assert np.all(agent.Q[~agent.tried] == 0.0)
-    with pytest.raises(ConfigError):
-        HierarchicalConfig(optimism_trials=-1)

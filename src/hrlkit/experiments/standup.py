@@ -9,10 +9,10 @@ comparison for the servo conditions). Metrics per trial: ``success``, ``fallen``
 ``max_height`` (m), ``duration`` (simulated s); each learning task keeps the qpos and sub-goals
 of its first success (the filmstrip).
 
-The defaults (200 trials, 5 seeds) run in ~1.5 min on two cores; the paper's budget is
-``--set trials=750`` (~14 min on two cores for 20 seeds). Learning tasks checkpoint every
-``checkpoint_every`` trials, so ``hrlkit run standup --resume DIR`` continues a killed run with
-the same results.
+The defaults (the paper's 750 trials, 20 seeds: at a success probability near one half, 5
+seeds say little) run in ~14 min on two cores; ``--seeds 5`` in ~3.5 min. Learning tasks
+checkpoint every ``checkpoint_every`` trials, so ``hrlkit run standup --resume DIR`` continues
+a killed run with the same results.
 """
 
 from __future__ import annotations
@@ -67,10 +67,10 @@ class Recorder:
 
 
 class StandUpConfig(ExperimentConfig):
-    """Defaults small enough for minutes on two cores; ``trials=750`` is the paper's scale."""
+    """The paper's trial budget with 20 seeds: minutes on two cores."""
 
-    seeds: int = Field(5, ge=1, description="independent seeds per system and condition")
-    trials: int = Field(200, ge=1, description="learning trials per seed (paper: 750)")
+    seeds: int = Field(20, ge=1, description="independent seeds per system and condition")
+    trials: int = Field(750, ge=1, description="learning trials per seed (the paper's budget)")
     step: float = Field(1.0, gt=0, le=1.5, description="the upper level's sub-goal step ΔX (rad)")
     ablation_step: float = Field(
         0.5, gt=0, le=1.5, description="ΔX (rad) of the step-size ablation"

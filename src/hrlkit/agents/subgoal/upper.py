@@ -225,10 +225,6 @@ class HierarchicalConfig:
     """The state grid's cell size in θm (rad); 0: ``step``. θm says where the centre of mass
     is over the foot, the balance the final goal needs; at 1 rad it has two cells."""
 
-    optimism_trials: int = 0
-    """If > 0, the optimism of untried sub-goals fades: at the start of trial k, every
-    (state, sub-goal) never chosen has Q = ``q_init`` · max(0, 1 − k/``optimism_trials``), so
-    the search turns into exploitation of what it has found. 0: untried stay at ``q_init``."""
     miss_ends_trial: bool = True
     """Whether a sub-goal not reached within ``max_duration`` ends the trial as a failure
     (R_T = 0, terminal; Eq. 4.3's "failure") rather than being followed by a new decision.
@@ -263,8 +259,6 @@ class HierarchicalConfig:
     def __post_init__(self) -> None:
         if not (0 < self.alpha <= 1 and 0 <= self.gamma <= 1 and 0 <= self.lam <= 1):
             raise ConfigError("HierarchicalConfig needs 0 < alpha <= 1 and gamma, lam in [0, 1]")
-        if not self.optimism_trials >= 0:
-            raise ConfigError("HierarchicalConfig optimism_trials must be >= 0 (0: no fading)")
         if not (math.isfinite(self.phase_speed) and self.phase_speed >= 0):
             raise ConfigError("HierarchicalConfig phase_speed must be >= 0 rad/s")
         if not (self.max_duration > 0 and self.trial_time > 0):
@@ -318,7 +312,6 @@ class HierarchicalStandUp:
         self._tolerance = cfg.tolerance()
         self.Q = np.full((self.n_states, len(self.steps)), cfg.q_init)
         self.traces = Traces.empty(self.n_states, len(self.steps))
-        self.tried = np.zeros(self.Q.shape, dtype=bool)
         beta = Schedule(cfg.beta0, "linear", cfg.beta_rate, limit=cfg.beta_max, per="episode")
         self._exploration = Boltzmann(beta).as_array()
         self.n_trials = 0
@@ -335,15 +328,11 @@ class HierarchicalStandUp:
         best_y = info["Y"]  # the head height to beat under sub_rule "higher"
         max_y = info["Y"]
         traces_clear(self.traces)
-        if cfg.optimism_trials > 0:
-            fade = max(0.0, 1.0 - self.n_trials / cfg.optimism_trials)
-            self.Q[~self.tried] = cfg.q_init * fade
         goal = self.grid.cell(np.array([env.theta_m_upright, 0.0, 0.0]))
         while True:
             cell = x % self.grid.n_cells
             valid = self.grid.valid(cell, self.steps)
             u, _ = select_action(self.Q[x], valid, self._exploration, self.n_trials, rng)
-            self.tried[x, u] = True
             to = self.grid.neighbour(cell, self.steps[u])
             target = self.grid.centre(to)
             module = self.lower.module(x % self._module_states, to, env.dt)
