@@ -4,9 +4,9 @@ The upper level sees X = (θm, θ1, θ2) on a coarse grid of cells of side ΔX (
 the upright joint angles are a cell centre) and whether the seat has left the floor. Its
 actions are sub-goals: in the seed, a step of −ΔX, 0 or +ΔX in each component of X (26
 steps, no "stay", ``subgoal_space="X"``), whose target X̃ is the centre of the neighbouring
-cell. It learns with Peng's Q(λ)
-(Schlötzer section 4.3.2) over sub-goal transitions, choosing by Boltzmann selection
-(Eq. 4.6) with a β that may rise (``beta_rate``). Its reward for one transition (Eqs. 4.1–4.3)::
+cell. It learns with Peng's Q(λ) (Schlötzer section 4.3.2) over sub-goal transitions,
+choosing by Boltzmann selection (Eq. 4.6) with a β that may rise (``beta_rate``). Its reward
+for one transition (Eqs. 4.1–4.3)::
 
     R_T = R_main + R_sub
     R_main = 1 on standing, else 0
@@ -61,6 +61,8 @@ class Grid:
     step: float | tuple[float, float, float]
     low: tuple[float, float, float] = X_LOW
     high: tuple[float, float, float] = X_HIGH
+    steps: np.ndarray = field(init=False, repr=False, compare=False)
+    """``step`` per component."""
 
     def __post_init__(self) -> None:
         steps = np.broadcast_to(np.asarray(self.step, dtype=np.float64), 3)
@@ -212,7 +214,6 @@ class HierarchicalConfig:
     X). 0: no such flag (the paper's X). With a bare-servo lower level the three of
     ``sub_rule="gain"``, ``deadline_terminal`` and this flag stood in 6/12 seeds within 750
     trials, none of them in 1/12."""
-
     subgoal_space: Literal["X", "joints"] = "joints"
     """What a sub-goal sets. ``X``: a target for all of X = (θm, θ1, θ2), one of the 26 steps
     of ΔX (the seed). ``joints``: a target for the joints (θ1, θ2) only, one of 8 steps of ΔX
@@ -223,8 +224,9 @@ class HierarchicalConfig:
     with σ_n = 0.1 and a greedy hold): ``joints`` stood in 7/8 seeds, ``X`` in 4/8."""
     theta_m_step: float = 0.0
     """The state grid's cell size in θm (rad); 0: ``step``. θm says where the centre of mass
-    is over the foot, the balance the final goal needs; at 1 rad it has two cells."""
-
+    is over the foot, the balance the final goal needs; at 1 rad it has two cells. Measured
+    over a bare-servo lower level (sub-goals in joint space, 12 seeds): 0.25 rad stood in
+    5/12, 0.5 in 6/12, ΔX (1 rad) in 7/12."""
     miss_ends_trial: bool = True
     """Whether a sub-goal not reached within ``max_duration`` ends the trial as a failure
     (R_T = 0, terminal; Eq. 4.3's "failure") rather than being followed by a new decision.
