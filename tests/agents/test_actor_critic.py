@@ -90,3 +90,24 @@ def test_bad_config_raises() -> None:
         ContinuousActorCritic(net, NRBF([0.0], [1.0], (3,), n_outputs=2), np.array([1.0]), 0.01)
     with pytest.raises(ConfigError):
         ContinuousActorCritic(net, net, np.array([1.0]), dt=0.5)
+
+
+def test_each_success_divides_the_applied_noise_and_the_actors_step() -> None:
+    def step(successes: int) -> tuple[np.ndarray, np.ndarray]:
+        ac = make_agent()
+        ac.actor.weights[:] = 0.1
+        for _ in range(successes):
+            ac.succeeded()
+        rng = np.random.default_rng(0)
+        ac.begin_episode(rng)
+        x = np.array([0.5, 0.0])
+        ac.act(x, rng)
+        w = ac.actor.weights.copy()
+        ac.update(x, -1.0, np.array([0.5, 0.1]))
+        return ac.noise.copy(), ac.actor.weights - w
+
+    noise0, dw0 = step(0)
+    noise2, dw2 = step(2)
+    np.testing.assert_allclose(noise2, noise0 / 3)  # the same OU draw, applied at 1/(1 + 2)
+    np.testing.assert_allclose(dw2, dw0 / 3, atol=1e-12)  # dw ∝ δ · n; δ is noise-free
+    assert np.abs(dw0).max() > 1e-6

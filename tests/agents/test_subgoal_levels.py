@@ -371,3 +371,15 @@ def test_the_default_hierarchical_learner_stands_within_750_trials_in_most_seeds
         env, rng = StandUp(), np.random.default_rng(seed)
         stood += any(agent.trial(env, rng).success for _ in range(750))
     assert stood >= 7
+
+
+def test_a_checkpoint_keeps_each_modules_successes() -> None:
+    env = StandUp()
+    agent = HierarchicalStandUp(HierarchicalConfig(trial_time=0.3))
+    agent.trial(env, np.random.default_rng(0))
+    key = next(iter(agent.lower.modules))
+    agent.lower.modules[key].agent.successes = 3
+    again = HierarchicalStandUp(HierarchicalConfig(trial_time=0.3))
+    again.restore(agent.learned(), env.dt)
+    assert again.lower.modules[key].agent.successes == 3
+    assert HierarchicalConfig().success_quiets_noise

@@ -200,11 +200,16 @@ class StandUpExperiment(Experiment):
                 return learner.trial(env, agent, rng, limit)
 
             def learned() -> dict[str, Any]:
-                return {"v": agent.critic.weights.copy(), "w": agent.actor.weights.copy()}
+                return {
+                    "v": agent.critic.weights.copy(),
+                    "w": agent.actor.weights.copy(),
+                    "successes": agent.successes,
+                }
 
             def restore(state: dict[str, Any]) -> None:
                 agent.critic.weights[:] = state["v"]
                 agent.actor.weights[:] = state["w"]
+                agent.successes = int(state["successes"])
         else:
             hier = self.hierarchical(config, task.condition)
 

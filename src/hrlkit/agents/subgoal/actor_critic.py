@@ -8,7 +8,8 @@ continuous time (Doya 2000; Schlötzer Eqs. 4.11–4.12)::
     de_i/dt = −e_i/κ + ∂V/∂v_i                            critic eligibility traces
     dv_i/dt = η_V δ(t) e_i(t)                             critic
     u(t)    = u_max · tanh(A(x(t); w) + n(t))             saturated actor output
-    τ_n dn/dt = −n + σ_n √(2τ_n) ξ(t)                     low-pass (Ornstein–Uhlenbeck) noise
+    τ_n dn/dt = −n + σ_n √(2τ_n) ξ(t)                     low-pass (Ornstein–Uhlenbeck) noise,
+                                                          applied as n / (1 + successes)
     dw_j/dt = η_A δ(t) n(t) ∂A/∂w_j                       actor
 
 Discretised with step Δt (backward Euler for the value, as in Doya 2000): for a transition
@@ -76,7 +77,9 @@ class ContinuousActorCritic:
 
     ``critic`` has one output, ``actor`` one per action dimension; both read the same state
     vector. Learned state: ``critic.weights`` (v), ``actor.weights`` (w), traces ``e``, the
-    OU process ``n`` and the noise last applied, ``noise`` (n, or 0 on a greedy step).
+    OU process ``n``, the noise last applied, ``noise`` (n / (1 + ``successes``), or 0 on a
+    greedy step), and ``successes``: how many successful trials the learner took part in, set
+    by its user (:meth:`succeeded`) so that exploration fades into exploitation of a found way.
     """
 
     critic: NRBF
@@ -104,6 +107,7 @@ class ContinuousActorCritic:
         self.e = np.zeros(self.critic.n_features)
         self.n = np.zeros(self.u_max.size)
         self.noise = self.n
+        self.successes = 0
         self._noise_decay = math.exp(-self.dt / self.config.noise_tau)
         self._shared_basis = _same_basis(self.actor, self.critic)
 
@@ -112,6 +116,10 @@ class ContinuousActorCritic:
         self.e[:] = 0.0
         self.n = rng.normal(0.0, self.config.noise_sigma, self.u_max.size)
         self.noise = self.n
+
+    def succeeded(self) -> None:
+        """Count a successful trial: from now on the noise is n / (1 + successes)."""
+        self.successes += 1
 
     def value(self, x: np.ndarray) -> float:
         """V(x)."""
@@ -136,7 +144,7 @@ class ContinuousActorCritic:
             return self.greedy(x)
         s = self.config.noise_sigma * math.sqrt(1.0 - self._noise_decay**2)
         self.n = self._noise_decay * self.n + s * rng.standard_normal(self.u_max.size)
-        self.noise = self.n
+        self.noise = self.n / (1.0 + self.successes)
         return self.u_max * np.tanh(self._actor_value(x) + self.noise)
 
     def update(

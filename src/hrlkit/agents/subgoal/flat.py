@@ -78,6 +78,8 @@ class FlatActorCritic:
             max_y = max(max_y, info["Y"])
             if terminated:
                 break
+        if info["standing"]:  # exploration fades as it succeeds, as in the hierarchy's modules
+            agent.succeeded()
         return TrialResult(bool(info["standing"]), bool(info["fallen"]), info["time"], max_y)
 
     def train(

@@ -234,6 +234,16 @@ class HierarchicalConfig:
     defaults (750 trials, σ_n = 0.1): 9/12 (seeds 0-11) and 6/12 (seeds 12-23) stood, against
     5/12 on seeds 12-23 with a new decision after a miss; with it, ``q_init`` 0.5 or 0.3 or
     α = 0.5 stood in 1-2/12 (seeds 0-11): the search depends on strong optimism."""
+    success_quiets_noise: bool = True
+    """Whether each module's exploration noise is divided by 1 + the number of transitions it
+    ran in trials that stood (:meth:`ContinuousActorCritic.succeeded`), so that a found way
+    up is exploited rather than explored away (the lower level's counterpart of θ̇̃'s "memory
+    of successful trials", Eq. 4.5). Measured (750 trials, seeds 0-11): the same 9 seeds
+    stand (the first success is unchanged), and 6 of them stand in 79-100% of their last 100
+    trials, against 0-4% without; in the experiment (20 seeds) 3 of the 11 standing seeds
+    stand in ≥ 97% of their last 75 trials, the rest lose it (counting once per successful
+    trial rather than per transition: the same 3). (Replaying the successful trial's
+    sub-goal transitions 5 or 20 times with one-step Q-learning instead: 0-49%.)"""
     hold_explores: bool = False
     """Whether the final goal's module explores (adds its actor's noise) while it holds the
     final goal. Standing still needs precise balance, and noise there topples a robot that
@@ -326,6 +336,7 @@ class HierarchicalStandUp:
         subgoals: list[list[float]] = []
         outcomes: list[str] = []
         reached: list[tuple[SubgoalModule, np.ndarray]] = []
+        used: list[SubgoalModule] = []  # the module of every transition, in order
         paid: set[int] = set()  # the sub-goals that have paid R_sub in this trial
         best_y = info["Y"]  # the head height to beat under sub_rule "higher"
         max_y = info["Y"]
@@ -339,6 +350,7 @@ class HierarchicalStandUp:
             target = self.grid.centre(to)
             module = self.lower.module(x % self._module_states, to, env.dt)
             final = cfg.final_goal_holds and self._at_goal(to, goal)
+            used.append(module)
             tr = module.run_transition(
                 env, obs, info, target, self._tolerance, rng,
                 cfg.trial_time if final else cfg.max_duration, cfg.trial_time,
@@ -362,7 +374,9 @@ class HierarchicalStandUp:
             ):
                 # On its feet in the final goal's cell: the final goal is achieved once held,
                 # so its module holds it for the rest of the trial (no further decision).
-                held = self.lower.module(x_next % self._module_states, goal, env.dt).run_transition(
+                holder = self.lower.module(x_next % self._module_states, goal, env.dt)
+                used.append(holder)
+                held = holder.run_transition(
                     env, obs, info, self.grid.centre(goal), self._tolerance, rng,
                     cfg.trial_time, cfg.trial_time, True, cfg.hold_explores,
                 )  # fmt: skip
@@ -401,6 +415,9 @@ class HierarchicalStandUp:
         if tr.outcome == "stood":  # the memory of successful trials (θ̇̃ of Eq. 4.5)
             for m, rates in reached:
                 m.target_velocity = rates
+            if cfg.success_quiets_noise:
+                for m in used:  # once per transition it ran in this trial
+                    m.agent.succeeded()
         self.n_trials += 1
         return HierarchicalTrial(
             tr.outcome == "stood", tr.outcome == "fallen", info["time"], max_y, subgoals, outcomes
@@ -426,8 +443,9 @@ class HierarchicalStandUp:
 
     def learned(self) -> dict[str, Any]:
         """The learned state as arrays and numbers (for a checkpoint): ``Q``, ``n_trials`` and
-        every module's key (from, to), critic weights v, actor weights w and remembered rates
-        θ̇̃. Q(λ) traces are not included: they are cleared at the start of every trial."""
+        every module's key (from, to), critic weights v, actor weights w, remembered rates
+        θ̇̃ and count of successes. Q(λ) traces are not included: they are cleared at the
+        start of every trial."""
         keys = sorted(self.lower.modules)
         mods = [self.lower.modules[k] for k in keys]
         F = int(np.prod(self.lower.n_per_dim))
@@ -440,6 +458,7 @@ class HierarchicalStandUp:
             "module_target_velocity": np.array(
                 [m.target_velocity for m in mods], dtype=np.float64
             ).reshape(-1, 3),
+            "module_successes": np.array([m.agent.successes for m in mods], dtype=np.int64),
         }
 
     def restore(self, state: dict[str, Any], dt: float) -> None:
@@ -447,11 +466,12 @@ class HierarchicalStandUp:
         self.Q[:] = state["Q"]
         self.n_trials = int(state["n_trials"])
         self.lower.modules.clear()
-        for (a, b), v, w, tv in zip(
+        for (a, b), v, w, tv, n in zip(
             state["module_keys"], state["module_v"], state["module_w"],
-            state["module_target_velocity"], strict=True,
+            state["module_target_velocity"], state["module_successes"], strict=True,
         ):  # fmt: skip
             m = self.lower.module(int(a), int(b), dt)
             m.agent.critic.weights[0] = v
             m.agent.actor.weights[:] = w
             m.target_velocity = np.array(tv)
+            m.agent.successes = int(n)
