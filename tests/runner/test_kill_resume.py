@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from runner_helpers import HERE, cli_command, without_timing
 
+from hrlkit.runner.progress import PROGRESS_SUFFIX
 from hrlkit.runner.run import run_experiment
 
 SETTINGS = ["seeds=2", "episodes=30", "draws=500", "sleep=0.04", "checkpoint_every=3"]
@@ -34,7 +35,11 @@ def test_sigkill_then_resume_is_byte_identical(toy: str, tmp_path: Path) -> None
         # wait until some tasks are saved and a later one has checkpointed, then kill everything
         while time.monotonic() < deadline and process.poll() is None:
             done = list((run / "tasks").glob("*.json"))
-            checkpoints = list((run / "checkpoints").glob("*.json"))
+            checkpoints = [  # a checkpoint's sidecar, not a progress report (written earlier)
+                p
+                for p in (run / "checkpoints").glob("*.json")
+                if not p.name.endswith(PROGRESS_SUFFIX)
+            ]
             if done and checkpoints:
                 break
             time.sleep(0.02)
