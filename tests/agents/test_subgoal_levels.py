@@ -272,40 +272,41 @@ def test_upper_state_separates_sitting_from_lifted_and_the_final_goal_is_held() 
     assert tr.outcome == "timeout" and tr.duration == pytest.approx(0.2)
 
 
-@pytest.mark.slow
-def test_with_a_bare_servo_lower_level_the_upper_level_can_find_a_way_up() -> None:
-    # A regression check of the upper level alone, not the paper's claim: with no noise and
-    # no learning below (each sub-goal executed by the bare servo) and β held at 20, seed 1
-    # first stood at trial 191 when this was written; seeds 0 and 2-5 did not stand in 750
-    # trials, nor did any of seeds 0-5 with β rising (the default).
+def bare_servo_successes(seed: int, trials: int, **config: object) -> list[bool]:
+    """Each trial's success for the upper level alone: every sub-goal executed by the bare
+    servo (no noise, no learning below), X sub-goals and an exploring hold as in the seed,
+    misses followed by a new decision, β held at 20, the rest of ``config`` on top."""
     from hrlkit.agents.subgoal.actor_critic import ActorCriticConfig
 
     quiet = ActorCriticConfig(noise_sigma=0.0, eta_actor=0.0)
-    seed_like = HierarchicalConfig(
-        beta_rate=0.0, sub_rule="higher", deadline_terminal=False, phase_speed=0.0,
-        subgoal_space="X", hold_explores=True, miss_ends_trial=False,
+    cfg = HierarchicalConfig(
+        beta_rate=0.0, subgoal_space="X", hold_explores=True, miss_ends_trial=False,
+        **config,  # type: ignore[arg-type]
     )  # fmt: skip
-    agent = HierarchicalStandUp(seed_like, LowerLevel(servo=Servo(kd=0.07), config=quiet))
-    env, rng = StandUp(), np.random.default_rng(1)
-    successes = [agent.trial(env, rng).success for _ in range(250)]
+    agent = HierarchicalStandUp(cfg, LowerLevel(servo=Servo(kd=0.07), config=quiet))
+    env, rng = StandUp(), np.random.default_rng(seed)
+    return [agent.trial(env, rng).success for _ in range(trials)]
+
+
+@pytest.mark.slow
+def test_with_a_bare_servo_lower_level_the_upper_level_can_find_a_way_up() -> None:
+    # A regression check of the upper level alone, not the paper's claim: with the seed's
+    # rewards and state, seed 1 first stood at trial 191 when this was written; seeds 0 and
+    # 2-5 did not stand in 750 trials, nor did any of seeds 0-5 with β rising (the seed's).
+    successes = bare_servo_successes(
+        1, 250, sub_rule="higher", deadline_terminal=False, phase_speed=0.0
+    )
     assert successes.index(True) + 1 == 191 and sum(successes) > 30
 
 
 @pytest.mark.slow
 def test_with_a_bare_servo_lower_level_gain_deadline_and_phase_find_a_way_up_sooner() -> None:
     # The upper level alone (as above): with R_sub as a gain, the time limit terminal and the
-    # moving flag (β held at 20) seed 3 first stood at trial 553 and then in most trials;
-    # 4 of seeds 0-5 stood in 750 trials (1 of 6 without the three).
-    from hrlkit.agents.subgoal.actor_critic import ActorCriticConfig
-
-    quiet = ActorCriticConfig(noise_sigma=0.0, eta_actor=0.0)
-    cfg = HierarchicalConfig(
-        beta_rate=0.0, sub_rule="gain", deadline_terminal=True, phase_speed=1.0,
-        subgoal_space="X", hold_explores=True, miss_ends_trial=False,
-    )  # fmt: skip
-    agent = HierarchicalStandUp(cfg, LowerLevel(servo=Servo(kd=0.07), config=quiet))
-    env, rng = StandUp(), np.random.default_rng(3)
-    successes = [agent.trial(env, rng).success for _ in range(650)]
+    # moving flag, seed 3 first stood at trial 553 and then in most trials; 4 of seeds 0-5
+    # stood in 750 trials (1 of 6 without the three).
+    successes = bare_servo_successes(
+        3, 650, sub_rule="gain", deadline_terminal=True, phase_speed=1.0
+    )
     assert successes.index(True) + 1 == 553 and sum(successes) > 50
 
 
