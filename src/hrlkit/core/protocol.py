@@ -1,0 +1,121 @@
+"""The protocol every tabular learner in hrlkit follows, and its one shared argument check.
+
+Every learner (flat Q-learning and Q(λ), SMDP and intra-option Q-learning, HAMQ, MAXQ-Q,
+MAXQ-0, HEXQ, Nested Q-learning) is built and used the same way::
+
+    agent = Learner(hyperparameters...)          # stores and validates them, nothing heavier
+    result = agent.learn(world, 50_000, seed=0)  # a TabularModel or a Gymnasium env
+    result = agent.learn(world, episodes=200, seed=1, reset=False)  # continue learning
+    policy = agent.greedy_policy()               # the root's greedy choice in every state
+    scores = agent.evaluate(world, 100, seed=2)  # the greedy policy, without learning
+
+``world`` is a :class:`~hrlkit.TabularModel` (the compiled driver) or a Gymnasium env with
+Discrete observation and action spaces (the env stepped from Python, the same hooks).
+``learn`` runs until ``steps`` primitive steps are spent or ``episodes`` episodes have ended,
+whichever comes first (at least one must be given); all its randomness comes from ``seed``.
+With ``reset=False`` it continues from the learned tables and from the steps, episodes and
+visits counted so far. Both ``learn`` and ``evaluate`` return a
+:class:`~hrlkit.core.drivers.LearnResult`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from hrlkit.core.drivers import LearnResult, check_discrete_env
+from hrlkit.core.model import TabularModel
+from hrlkit.errors import ConfigError
+
+#: the step budget of a call given only ``episodes``: no limit in practice
+UNLIMITED_STEPS = 2**62
+
+
+@runtime_checkable
+class Agent(Protocol):
+    """What every hrlkit learner provides (module docstring)."""
+
+    def learn(
+        self,
+        world: Any,
+        steps: int | None = None,
+        *,
+        episodes: int | None = None,
+        seed: int | np.random.Generator,
+        reset: bool = True,
+    ) -> LearnResult: ...
+
+    def greedy_policy(self) -> np.ndarray: ...
+
+    def evaluate(
+        self,
+        world: Any,
+        episodes: int,
+        *,
+        seed: int | np.random.Generator,
+        max_steps: int = 10_000,
+    ) -> LearnResult: ...
+
+
+def _positive_int(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ConfigError(f"{name}={value!r} must be a positive integer")
+    return int(value)
+
+
+def check_budget(steps: Any, episodes: Any) -> tuple[int, int | None]:
+    """(step budget, episode budget or None) of a ``learn`` call; ConfigError for bad input.
+
+    At least one of ``steps`` and ``episodes`` must be given; a missing step budget is
+    :data:`UNLIMITED_STEPS`.
+    """
+    if steps is None and episodes is None:
+        raise ConfigError("give a budget: steps=N primitive steps, episodes=N episodes, or both")
+    n_steps = UNLIMITED_STEPS if steps is None else _positive_int(steps, "steps")
+    n_episodes = None if episodes is None else _positive_int(episodes, "episodes")
+    return n_steps, n_episodes
+
+
+def as_generator(seed: Any) -> np.random.Generator:
+    """The run's Generator: ``seed`` itself if it is one, else ``np.random.default_rng(seed)``
+    for a non-negative integer; ConfigError otherwise."""
+    if isinstance(seed, np.random.Generator):
+        return seed
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ConfigError(
+            f"seed={seed!r} must be a non-negative integer or a numpy.random.Generator"
+        )
+    return np.random.default_rng(int(seed))
+
+
+def world_shape(world: Any, learner: str) -> tuple[int, int]:
+    """(n_states, n_actions) of a TabularModel or of a Gymnasium env with Discrete spaces
+    (SpaceError otherwise); ConfigError for anything else, naming ``learner``."""
+    if isinstance(world, TabularModel):
+        return world.n_states, world.n_actions
+    if not hasattr(world, "observation_space") or not hasattr(world, "action_space"):
+        raise ConfigError(
+            f"{learner} learns on a TabularModel or a Gymnasium env with Discrete spaces, "
+            f"not on {type(world).__name__}"
+        )
+    return check_discrete_env(world)
+
+
+def check_learn(
+    learner: str, world: Any, steps: Any, episodes: Any, seed: Any
+) -> tuple[tuple[int, int], int, int | None, np.random.Generator]:
+    """The shared check of a ``learn`` call: ((n_states, n_actions), step budget, episode
+    budget or None, Generator)."""
+    shape = world_shape(world, learner)
+    n_steps, n_episodes = check_budget(steps, episodes)
+    return shape, n_steps, n_episodes, as_generator(seed)
+
+
+def check_evaluate(
+    learner: str, world: Any, episodes: Any, seed: Any, max_steps: Any
+) -> tuple[tuple[int, int], int, np.random.Generator]:
+    """The shared check of an ``evaluate`` call: ((n_states, n_actions), episodes, Generator);
+    ``max_steps`` (the cut of each episode, a greedy policy may never end) must be positive."""
+    _positive_int(max_steps, "max_steps")
+    return world_shape(world, learner), _positive_int(episodes, "episodes"), as_generator(seed)
