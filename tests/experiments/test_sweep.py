@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import sqlite3
 
 import pyarrow.parquet as pq
 import pytest
@@ -73,8 +75,8 @@ def test_settings_are_conditions_with_the_experiments_own_streams(tmp_path, caps
 
     # a lost task is recomputed on --resume, and the run ends byte-identical
     before = (out / "metrics.parquet").read_bytes()
-    for path in (out / "tasks").glob("q_learning__s0002.default__seed1.*"):
-        path.unlink()
+    with contextlib.closing(sqlite3.connect(out / "tasks.sqlite")) as db, db:
+        db.execute("DELETE FROM results WHERE task_id = 'q_learning/s0002.default/seed1'")
     (out / "metrics.parquet").unlink()
     code, _ = _cli(capsys, "sweep", "q-example", "--resume", str(out), "-q", "--workers", "1")
     assert code is None or code == 0

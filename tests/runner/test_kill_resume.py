@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from runner_helpers import cli_command, without_timing
+from runner_helpers import cli_command, saved_tasks, without_timing
 
 from hrlkit.runner.progress import PROGRESS_SUFFIX
 from hrlkit.runner.run import run_experiment
@@ -35,7 +35,7 @@ def test_sigkill_then_resume_is_byte_identical(toy: str, tmp_path: Path) -> None
     try:
         # wait until some tasks are saved and a later one has checkpointed, then kill everything
         while time.monotonic() < deadline and process.poll() is None:
-            done = list((run / "tasks").glob("*.json"))
+            done = saved_tasks(run)
             checkpoints = [  # a checkpoint's sidecar, not a progress report (written earlier)
                 p
                 for p in (run / "checkpoints").glob("*.json")

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from runner_helpers import without_timing
+from runner_helpers import edit_task, forget_task, saved_tasks, without_timing
 
 from hrlkit.errors import CheckpointError, ConfigError
 from hrlkit.runner.progress import PlainProgress
@@ -31,10 +31,9 @@ def test_run_directory_layout_and_metrics_schema(toy: str, tmp_path: Path) -> No
     assert table.num_rows == 2 * 2 * 6
     assert table.column("system").to_pylist()[::6] == ["flat", "flat", "hier", "hier"]
     assert table.column("seed").to_pylist()[::6] == [0, 1, 0, 1]
-    assert sorted(p.name for p in (run / "tasks").iterdir())[:2] == [
-        "flat__default__seed0.json",
-        "flat__default__seed0.npz",
-    ]
+    assert not (run / "tasks.sqlite-wal").exists()  # merged into the store when it closed
+    assert not (run / "tasks").exists()  # a task file is written only for a failed task
+    assert saved_tasks(run) == {f"{s}/default/seed{i}" for s in ("flat", "hier") for i in (0, 1)}
     assert list((run / "checkpoints").iterdir()) == []  # removed once each task finished
     summary = json.loads((run / "summary.json").read_text())
     assert set(summary["timing"]["tasks"]) == {
@@ -77,7 +76,7 @@ def test_failing_task_is_recorded_and_others_complete(toy: str, tmp_path: Path) 
     error = json.loads((outcome.run_dir / "tasks" / "flat__default__seed1.error.json").read_text())
     assert error["task_id"] == "flat/default/seed1" and error["seed_index"] == 1
     assert error["run_seed"] == 0 and "Traceback" in error["traceback"]
-    assert (outcome.run_dir / "tasks" / "hier__default__seed0.json").is_file()
+    assert "hier/default/seed0" in saved_tasks(outcome.run_dir)
     assert not (outcome.run_dir / "summary.json").exists()
 
 
@@ -112,12 +111,15 @@ def test_resume_loads_saved_results_and_reruns_only_missing(toy: str, tmp_path: 
     part = run_experiment(toy, overrides=SMALL, out=tmp_path / "part", workers=1).run_dir
     for name in ("metrics.parquet", "summary.json"):
         (part / name).unlink()
-    (part / "tasks" / "hier__default__seed1.json").unlink()
-    kept = (part / "tasks" / "flat__default__seed0.json").stat().st_mtime_ns
+    forget_task(part, "hier/default/seed1")
+    kept: dict = {}
+    edit_task(part, "flat/default/seed0", kept.update)
     outcome = run_experiment(toy, resume=part, workers=1)  # config taken from the run directory
     assert outcome.summary is not None
     assert outcome.summary["timing"]["run"]["tasks_run"] == 1
-    assert (part / "tasks" / "flat__default__seed0.json").stat().st_mtime_ns == kept
+    again: dict = {}
+    edit_task(part, "flat/default/seed0", again.update)
+    assert again == kept  # a saved task is read, never recomputed or rewritten
     assert (full / "metrics.parquet").read_bytes() == (part / "metrics.parquet").read_bytes()
     assert without_timing(full) == without_timing(part)
 
@@ -126,7 +128,7 @@ def test_a_corrupt_checkpoint_fails_the_task_instead_of_being_reused(
     toy: str, tmp_path: Path
 ) -> None:
     run = run_experiment(toy, overrides=SMALL, out=tmp_path / "r", workers=1).run_dir
-    (run / "tasks" / "flat__default__seed0.json").unlink()
+    forget_task(run, "flat/default/seed0")
     ckpt = run / "checkpoints" / "flat__default__seed0.json"
     ckpt.write_text(json.dumps({"format": "hrlkit-checkpoint/1", "task_id": "hier/default/seed0"}))
     outcome = run_experiment(toy, resume=run, workers=1)

@@ -7,7 +7,7 @@ gave tracebacks, a kill while drawing looked finished, a dead worker failed ever
 
 from __future__ import annotations
 
-import errno
+import hashlib
 import json
 import os
 import sys
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from runner_helpers import without_timing
+from runner_helpers import edit_task, forget_task, saved_tasks, without_timing
 
 from hrlkit.errors import CheckpointError, ConfigError, StorageError
 from hrlkit.runner.run import default_run_dir, report_run, run_experiment
@@ -30,11 +30,11 @@ def _run(toy: str, out: Path, *extra: str, **kw: object):
     return run_experiment(toy, overrides=[*SMALL, *extra], out=out, workers=1, **kw)
 
 
-def _interrupt(run: Path, task: str = "hier__default__seed1") -> None:
+def _interrupt(run: Path, task: str = "hier/default/seed1") -> None:
     """Make a finished run look like one killed before its last task and its outputs."""
     for name in ("metrics.parquet", "summary.json", "outputs.json", "report.html"):
         (run / name).unlink()
-    (run / "tasks" / f"{task}.json").unlink()
+    forget_task(run, task)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -46,7 +46,9 @@ def _one_line(exc: BaseException) -> str:
 # -- 1. links --------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("planted", ["figures/return.png", "report.html", "figures", "tasks"])
+@pytest.mark.parametrize(
+    "planted", ["figures/return.png", "report.html", "figures", "tasks.sqlite"]
+)
 def test_report_and_resume_refuse_planted_links(toy: str, tmp_path: Path, planted: str) -> None:
     run = _run(toy, tmp_path / "r").run_dir
     victim = tmp_path / "victim"
@@ -103,12 +105,10 @@ def test_an_edited_config_is_refused_on_resume(toy: str, tmp_path: Path) -> None
 def test_a_task_copied_over_another_is_refused(toy: str, tmp_path: Path) -> None:
     run = _run(toy, tmp_path / "r").run_dir
     _interrupt(run)
-    tasks = run / "tasks"
-    for suffix in (".json", ".npz"):
-        (tasks / f"flat__default__seed0{suffix}").write_bytes(
-            (tasks / f"flat__default__seed1{suffix}").read_bytes()
-        )
-    with pytest.raises(CheckpointError, match=r"flat__default__seed0\.json does not belong"):
+    copied: dict = {}
+    edit_task(run, "flat/default/seed1", copied.update)
+    edit_task(run, "flat/default/seed0", lambda row: row.update(copied, task_id=row["task_id"]))
+    with pytest.raises(CheckpointError, match=r"task flat/default/seed0 in .* does not belong"):
         run_experiment(toy, resume=run, workers=1)
 
 
@@ -139,39 +139,93 @@ def test_input_files_are_copied_hashed_and_read_from_the_copy(toy: str, tmp_path
 # -- 5. one-line errors for corrupt files -----------------------------------------------------
 
 
+def _half(data: bytes) -> bytes:
+    return data[: len(data) // 2]
+
+
+def _flipped(data: bytes) -> bytes:
+    out = bytearray(data)
+    out[len(out) // 2] ^= 0x01
+    return bytes(out)
+
+
 def _truncate(p: Path) -> None:
-    p.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 2])
+    p.write_bytes(_half(p.read_bytes()))
 
 
 def _flip(p: Path) -> None:
-    data = bytearray(p.read_bytes())
-    data[len(data) // 2] ^= 0x01
-    p.write_bytes(bytes(data))
+    p.write_bytes(_flipped(p.read_bytes()))
+
+
+def _edit_without_digest(row: dict) -> None:
+    row["record"]["data"]["mean"] = 1.0
+    row["record"] = json.dumps(row["record"])  # its SHA-256 left as it was
+
+
+def _raw_record(text: str):
+    def change(row: dict) -> None:
+        row["record"] = text
+        row["record_sha256"] = hashlib.sha256(text.encode()).hexdigest()
+
+    return change
 
 
 @pytest.mark.parametrize(
     ("damage", "match"),
     [
-        (_truncate, "corrupt or truncated"),
-        (_flip, "corrupt or truncated"),
-        (lambda p: p.write_bytes(b""), "corrupt or truncated"),
-        (lambda p: p.unlink(), "cannot be read"),
-        (
-            lambda p: (p := p.with_suffix(".json")).write_text(
-                json.dumps({k: v for k, v in json.loads(p.read_text()).items() if k != "data"})
-            ),
-            "lacks its columns, data or timing",
-        ),
-        (lambda p: p.with_suffix(".json").write_text("{"), "unreadable or corrupt"),
+        (lambda row: row.update(metrics=_half(row["metrics"])), "corrupt or truncated"),
+        (lambda row: row.update(metrics=_flipped(row["metrics"])), "corrupt or truncated"),
+        (lambda row: row.update(metrics=b""), "corrupt or truncated"),
+        (lambda row: row.update(metrics="text"), "corrupt or truncated"),
+        (_edit_without_digest, "record is corrupt"),
+        (lambda row: row["record"].pop("data"), "lacks its columns, data or timing"),
+        (_raw_record("{"), "record is not JSON"),
+        (_raw_record("[]"), "is not a task record"),
     ],
 )
 def test_a_damaged_task_is_one_line_naming_it(toy: str, tmp_path: Path, damage, match) -> None:
     run = _run(toy, tmp_path / "r").run_dir
     _interrupt(run)
-    damage(run / "tasks" / "flat__default__seed1.npz")
+    edit_task(run, "flat/default/seed1", damage)
     with pytest.raises(CheckpointError, match=match) as info:
         run_experiment(toy, resume=run, workers=1)
-    assert "flat__default__seed1" in _one_line(info.value)
+    assert "flat/default/seed1" in _one_line(info.value)
+
+
+def _flip_in_record(p: Path) -> None:
+    """Flip a bit of flat/default/seed1's record inside the database file."""
+    data = bytearray(p.read_bytes())
+    data[data.index(b'"task_id": "flat/default/seed1"') + 20] ^= 0x01
+    p.write_bytes(bytes(data))
+
+
+def _flip_in_metrics(p: Path) -> None:
+    """Flip a bit inside the last-saved task's metrics (an .npz: a zip) in the database."""
+    data = bytearray(p.read_bytes())
+    data[data.rindex(b"PK\x03\x04") + 60] ^= 0x01
+    p.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize(
+    "damage", [_truncate, _flip_in_record, _flip_in_metrics, lambda p: p.write_bytes(b"x" * 4096)]
+)
+def test_a_damaged_store_is_one_line(toy: str, tmp_path: Path, damage) -> None:
+    run = _run(toy, tmp_path / "r").run_dir
+    _interrupt(run)
+    damage(run / "tasks.sqlite")
+    with pytest.raises((CheckpointError, StorageError)) as info:
+        run_experiment(toy, resume=run, workers=1)
+    message = _one_line(info.value)
+    assert ("tasks.sqlite" in message and "corrupt" in message) or "differs" in message
+
+
+def test_a_run_directory_of_the_previous_format_is_one_line(toy: str, tmp_path: Path) -> None:
+    run = _run(toy, tmp_path / "r").run_dir
+    saved = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**saved, "format": "hrlkit-run/2"}))
+    with pytest.raises(CheckpointError, match=r"hrlkit-run/2.*another hrlkit version") as info:
+        report_run(run)
+    _one_line(info.value)
 
 
 @pytest.mark.parametrize(
@@ -222,20 +276,24 @@ def test_a_dangling_link_as_out_is_one_line(toy: str, tmp_path: Path) -> None:
 def test_a_full_disk_stops_the_run_without_failing_a_task(
     toy: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    from hrlkit.runner.store import TaskStore
+
     reference = _run(toy, tmp_path / "ref").run_dir
-    real_fsync, calls = os.fsync, []
+    real_put, calls = TaskStore.put, []
 
-    def fsync(fd: int) -> None:
-        calls.append(fd)
-        if len(calls) > 12:  # config, inputs and the first tasks fit; then the disk is full
-            raise OSError(errno.ENOSPC, "No space left on device")
-        real_fsync(fd)
+    def put(self, task_id: str, record: str, metrics: bytes) -> None:
+        calls.append(task_id)
+        if len(calls) == 3:  # two tasks fit; then the database may not grow: SQLITE_FULL
+            pages = self._db.execute("PRAGMA page_count").fetchone()[0]
+            self._db.execute(f"PRAGMA max_page_count = {pages}")
+        real_put(self, task_id, record, metrics + bytes(8192) if len(calls) >= 3 else metrics)
 
-    monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(TaskStore, "put", put)
     with pytest.raises(StorageError, match="no space left on the device") as info:
         _run(toy, tmp_path / "r")
     assert "--resume" in _one_line(info.value)
-    monkeypatch.setattr(os, "fsync", real_fsync)
+    assert len(saved_tasks(tmp_path / "r")) == 2
+    monkeypatch.setattr(TaskStore, "put", real_put)
     run = tmp_path / "r"
     assert not list((run / "tasks").glob("*.error.json"))
     run_experiment(toy, resume=run, workers=1)
@@ -274,16 +332,21 @@ def test_task_files_and_their_directory_are_fsynced(
     # a file is fsynced under its temporary name .<name>.<random>.tmp, then renamed over <name>;
     # then its directory is fsynced
     files = {p.parent / p.name[1:].rsplit(".", 2)[0] for p in synced if p.suffix == ".tmp"}
-    for stem in ("flat__default__seed0", "hier__default__seed1"):
-        assert {run / "tasks" / f"{stem}.npz", run / "tasks" / f"{stem}.json"} <= files
     assert {run / "metrics.parquet", run / "summary.json", run / "config.json"} <= files
-    assert {run, run / "tasks", run / "checkpoints"} <= synced
+    assert {run, run / "checkpoints"} <= synced
+    # tasks are committed to the store, which SQLite fsyncs itself: WAL, synchronous=FULL
+    store = RunDir(run).store
+    try:
+        assert store._db.execute("PRAGMA journal_mode").fetchone() == ("wal",)
+        assert store._db.execute("PRAGMA synchronous").fetchone() == (2,)  # FULL
+    finally:
+        store.close()
 
 
 def test_stale_temporaries_are_removed_on_resume(toy: str, tmp_path: Path) -> None:
     run = _run(toy, tmp_path / "r").run_dir
     _interrupt(run)
-    stale = run / "tasks" / ".hier__default__seed1.npz.0123456789ab.tmp"
+    stale = run / "checkpoints" / ".hier__default__seed1.npz.0123456789ab.tmp"
     stale.write_bytes(b"PK")
     run_experiment(toy, resume=run, workers=1)
     assert not stale.exists()
@@ -339,7 +402,7 @@ def test_files_follow_the_umask(toy: str, tmp_path: Path) -> None:
         run = _run(toy, tmp_path / "r").run_dir
     finally:
         os.umask(old)
-    for path in (run / "config.json", run / "tasks" / "flat__default__seed0.npz"):
+    for path in (run / "config.json", run / "tasks.sqlite"):
         assert path.stat().st_mode & 0o777 == 0o644
 
 
@@ -410,3 +473,32 @@ def test_an_invalid_sent_config_is_one_line_in_report(toy: str, tmp_path: Path) 
     with pytest.raises(ConfigError, match="'episodes'") as info:
         report_run(run)
     _one_line(info.value)
+
+
+def test_a_sweeps_input_files_are_copied_and_read_from_the_copy(toy: str, tmp_path: Path) -> None:
+    from hrlkit.experiments.sweep import make_sweep
+
+    offset, other = tmp_path / "offset.txt", tmp_path / "other.txt"
+    offset.write_text("0.5\n")
+    other.write_text("2\n")
+    grid = ["noise.scale=1.0,2.0", f"offset_file={offset},{other}"]
+    sweep = make_sweep(toy, grid=grid, overrides=[*SMALL, f"offset_file={offset}"])
+    reference = run_experiment("sweep", base=sweep, out=tmp_path / "ref", workers=1).run_dir
+    run = run_experiment("sweep", base=sweep, out=tmp_path / "r", workers=1).run_dir
+    inputs = json.loads((run / "config.json").read_text())["inputs"]
+    assert sorted(inputs) == ["base.offset_file", *(f"settings.{i}.offset_file" for i in range(4))]
+    assert {inputs[f"settings.{i}.offset_file"]["source"] for i in range(4)} == {
+        str(offset),
+        str(other),
+    }
+    for name in ("metrics.parquet", "summary.json", "outputs.json", "report.html"):
+        (run / name).unlink()
+    forget_task(run, "flat/s0000.default/seed1")
+    forget_task(run, "hier/s0003.default/seed0")
+    offset.write_text("9\n")  # edited after the sweep started: the resumed sweep uses the copy
+    other.write_text("9\n")
+    run_experiment("sweep", resume=run, workers=1)
+    assert (run / "metrics.parquet").read_bytes() == (reference / "metrics.parquet").read_bytes()
+    assert without_timing(run) == without_timing(reference)
+    edited = run_experiment("sweep", base=sweep, out=tmp_path / "edited", workers=1).run_dir
+    assert (edited / "metrics.parquet").read_bytes() != (reference / "metrics.parquet").read_bytes()

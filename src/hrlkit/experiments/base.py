@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import zlib
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
@@ -105,8 +106,24 @@ class Experiment(ABC):
         """Run one task; all randomness from ``rng``."""
 
     @abstractmethod
-    def summarize(self, config: ExperimentConfig, results: dict[str, TaskResult]) -> dict[str, Any]:
-        """The headline numbers (``summary.json``), keyed by task id in ``results``."""
+    def summarize(
+        self, config: ExperimentConfig, results: Mapping[str, TaskResult]
+    ) -> dict[str, Any]:
+        """The headline numbers (``summary.json``) from ``results``, keyed by task id in task
+        order. The runner passes a :class:`~hrlkit.runner.store.Results`: each lookup reads
+        that task from the run's store, and nothing is cached, so memory does not grow with
+        the number of tasks as long as a summary keeps only what it needs of each result
+        (numbers, one curve per task), never the results themselves. Look each task up
+        once where you can: every lookup reads and checks it again."""
+
+    def input_keys(self, config: dict[str, Any]) -> list[str]:
+        """Dotted keys of ``config`` (a config as JSON) that name an input file: the fields
+        marked :data:`INPUT_FILE` that are set. The runner copies each such file into the run
+        directory, hashes it into the config hash, and points the key at the copy."""
+        from hrlkit.runner.config import iter_fields
+
+        keys = [k for k, info in iter_fields(self.Config) if info.json_schema_extra == INPUT_FILE]
+        return [k for k in keys if dotted_get(config, k) is not None]
 
     def check(self, config: ExperimentConfig) -> None:  # noqa: B027 (optional hook)
         """Optional checks that need more than the config's fields (files such as a map, the
@@ -136,6 +153,29 @@ class Experiment(ABC):
     def console(self, summary: dict[str, Any]) -> str:
         """A short text report for the terminal."""
         return ""
+
+
+def dotted_get(data: Any, key: str) -> Any:
+    """``data[a][b]...`` for the key ``a.b...`` (a digit part indexes a list); None if absent."""
+    for part in key.split("."):
+        if isinstance(data, dict):
+            data = data.get(part)
+        elif isinstance(data, list) and part.isdigit() and int(part) < len(data):
+            data = data[int(part)]
+        else:
+            return None
+    return data
+
+
+def dotted_set(data: Any, key: str, value: Any) -> None:
+    """Set ``data[a][b]...`` for the key ``a.b...`` (which :func:`dotted_get` finds)."""
+    *parents, leaf = key.split(".")
+    for part in parents:
+        data = data[int(part)] if isinstance(data, list) else data[part]
+    if isinstance(data, list):
+        data[int(leaf)] = value
+    else:
+        data[leaf] = value
 
 
 def claim_lines(claims: dict[str, bool | None], undecided: dict[str, str]) -> list[str]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -54,13 +55,15 @@ class QExample(Experiment):
             timing={"seconds": result.seconds, "steps": float(result.steps)},
         )
 
-    def summarize(self, config: Any, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(self, config: Any, results: Mapping[str, TaskResult]) -> dict[str, Any]:
         model = QExampleEnv().model()
         q_star = value_iteration(model, config.gamma)
         keys = [_key(s, u) for s, u in arrows()]
-        learned = {
-            k: float(np.mean([r.data["q_values"][k] for r in results.values()])) for k in keys
-        }
+        per_seed: dict[str, list[float]] = {k: [] for k in keys}
+        for result in results.values():  # one pass; each task read once
+            for k in keys:
+                per_seed[k].append(result.data["q_values"][k])
+        learned = {k: float(np.mean(per_seed[k])) for k in keys}
         optimal = {
             _key(s, u): float(q_star[STATES.index(s), STATES.index(u[2:])]) for s, u in arrows()
         }

@@ -18,6 +18,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -142,31 +143,68 @@ class SweepExperiment(Experiment):
         own = Task(task.system, task.inner, task.seed_index)
         result = inner.run_task(self.setting_config(config, task.setting), own, rng, checkpoint)
         rows = len(next(iter(result.metrics.values()))) if result.metrics else 0
-        for key, value in sweep.settings[task.setting].items():
+        for key, value in self.shown_values(sweep, task.setting).items():
             result.metrics[f"param.{key}"] = np.full(rows, value)
         return result
+
+    def shown_values(self, sweep: SweepConfig, i: int) -> dict[str, Any]:
+        """Setting ``i``'s values as ``metrics.parquet`` and the summary show them: an input
+        file by the name of the run's copy (``settings.3.map.txt``; its source path is in
+        ``config.json``), which is the same in every run directory of the sweep."""
+        from hrlkit.experiments import get_experiment
+
+        files = set(get_experiment(sweep.experiment).input_keys(sweep.settings[i]))
+        return {
+            key: Path(value).name if key in files else value
+            for key, value in sweep.settings[i].items()
+        }
+
+    def input_keys(self, config: dict[str, Any]) -> list[str]:
+        """The swept experiment's input files: in the base config (``base.map``) and in each
+        setting that sets one (``settings.3.map``, a sweep over ``--grid map=a.txt,b.txt``)."""
+        from hrlkit.experiments import REGISTRY, get_experiment
+
+        name = config.get("experiment")
+        if not isinstance(name, str) or name not in REGISTRY or name == self.name:
+            return []
+        inner = get_experiment(name)
+        base = config.get("base")
+        keys = [f"base.{k}" for k in inner.input_keys(base)] if isinstance(base, dict) else []
+        settings = config.get("settings")
+        for i, setting in enumerate(settings if isinstance(settings, list) else []):
+            if isinstance(setting, dict):
+                keys += [f"settings.{i}.{k}" for k in inner.input_keys(setting)]
+        return keys
 
     def prepare(self, config: ExperimentConfig) -> None:
         inner, sweep = self._inner(config)
         for i in range(len(sweep.settings)):
             inner.prepare(self.setting_config(config, i))
 
-    def summarize(self, config: ExperimentConfig, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(
+        self, config: ExperimentConfig, results: Mapping[str, TaskResult]
+    ) -> dict[str, Any]:
+        """Each setting summarised by its experiment, from a view of that setting's results
+        (keyed by the experiment's own task ids, still read one at a time)."""
+        from hrlkit.runner.store import Results
+
         inner, sweep = self._inner(config)
-        by_setting: dict[int, dict[str, TaskResult]] = {}
+        by_setting: dict[int, dict[str, str]] = {}
         for task in self.tasks(config):
             assert isinstance(task, SweepTask)
             own = Task(task.system, task.inner, task.seed_index)
-            by_setting.setdefault(task.setting, {})[own.task_id] = results[task.task_id]
+            by_setting.setdefault(task.setting, {})[own.task_id] = task.task_id
         settings = []
-        for i, values in enumerate(sweep.settings):
-            summary = inner.summarize(self.setting_config(config, i), by_setting[i])
+        for i in range(len(sweep.settings)):
+            ids = by_setting[i]
+            view = Results(list(ids), lambda own_id, ids=ids: results[ids[own_id]])
+            summary = inner.summarize(self.setting_config(config, i), view)
             summary.pop("per_seed", None)
             summary = json.loads(json.dumps(summary, default=_json_default))
             settings.append(
                 {
                     "index": i,
-                    "values": values,
+                    "values": self.shown_values(sweep, i),
                     "headline": inner.headline(summary),
                     "summary": summary,
                 }

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import matplotlib
@@ -89,7 +88,10 @@ def filmstrip(run_dir: Path, prefer: str = "") -> list[Path]:
     the condition ``prefer`` (``system/condition``) that stood, else of any hierarchical then
     flat condition; if no learner stood, the feasible controller's motion."""
     run = RunDir(run_dir)
-    records = [json.loads(p.read_text()) for p in sorted(run.tasks_dir.glob("*.json"))]
+    try:
+        records = list(run.records())
+    finally:
+        run.close()
     stood = [r for r in records if r["data"].get("first_success_qpos")]
     stood.sort(
         key=lambda r: (
@@ -103,7 +105,7 @@ def filmstrip(run_dir: Path, prefer: str = "") -> list[Path]:
         subgoals = record["data"].get("first_success_subgoals")
         title = f"First success of {record['task_id']}"
     else:
-        record = json.loads((run.tasks_dir / "feasible__controller__seed0.json").read_text())
+        record = next(r for r in records if r["task_id"] == "feasible/controller/seed0")
         qpos, dt = np.array(record["data"]["qpos"]), record["data"]["dt"]
         subgoals = None
         title = "No learner stood: the feasible controller (TriggeredPD fixture) instead"

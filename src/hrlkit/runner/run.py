@@ -28,18 +28,21 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel
-
 from hrlkit.errors import CheckpointError, ConfigError, StorageError
 from hrlkit.experiments import REGISTRY, get_experiment
-from hrlkit.experiments.base import INPUT_FILE, Experiment, ExperimentConfig, Task, TaskResult
+from hrlkit.experiments.base import (
+    Experiment,
+    ExperimentConfig,
+    Task,
+    dotted_get,
+    dotted_set,
+)
 from hrlkit.runner.checkpoint import TaskCheckpoint
 from hrlkit.runner.config import (
     check_backend,
     check_out,
     check_size,
     config_differences,
-    iter_fields,
     resolve_config,
 )
 from hrlkit.runner.execute import Backend, TaskOutcome, TaskSpec, run_tasks, worker_count
@@ -168,35 +171,11 @@ def _new_run_dir(out: Path, notify: Callable[[str], None]) -> tuple[RunDir, RunL
     return run, lock
 
 
-def input_fields(config_cls: type[BaseModel]) -> list[str]:
-    """Dotted keys of the config fields marked as input files (``INPUT_FILE``)."""
-    return [key for key, info in iter_fields(config_cls) if info.json_schema_extra == INPUT_FILE]
-
-
-def _get(data: dict[str, Any], key: str) -> Any:
-    for part in key.split("."):
-        if not isinstance(data, dict):
-            return None
-        data = data.get(part)  # type: ignore[assignment]
-    return data
-
-
-def _set(data: dict[str, Any], key: str, value: Any) -> None:
-    *parents, leaf = key.split(".")
-    for part in parents:
-        data = data[part]
-    data[leaf] = value
-
-
-def _read_inputs(
-    config_cls: type[BaseModel], config: dict[str, Any]
-) -> dict[str, tuple[str, bytes]]:
-    """{field: (path given, bytes)} of every input file a new run's config names."""
+def _read_inputs(experiment: Experiment, config: dict[str, Any]) -> dict[str, tuple[str, bytes]]:
+    """{key: (path given, bytes)} of every input file a new run's config names."""
     out: dict[str, tuple[str, bytes]] = {}
-    for key in input_fields(config_cls):
-        value = _get(config, key)
-        if value is None:
-            continue
+    for key in experiment.input_keys(config):
+        value = dotted_get(config, key)
         path = Path(str(value))
         try:
             if not path.is_file():
@@ -232,17 +211,17 @@ def _task_config(
     """The config tasks and figures see: the saved one, input fields pointing at the copies."""
     data = copy.deepcopy(saved["config"])
     inputs = saved.get("inputs") or {}
-    fields = input_fields(experiment.Config)
-    for key in fields:
-        if _get(data, key) is not None and key not in inputs:
+    keys = experiment.input_keys(data)
+    for key in keys:
+        if key not in inputs:
             raise CheckpointError(
                 f"{run.config_path} names an input file for {key} but the run holds no copy of "
                 "it; hrlkit reads input files only from the run's own inputs/"
             )
     for key, entry in inputs.items():
-        if key not in fields or _get(data, key) is None:
+        if key not in keys:
             raise CheckpointError(f"{run.config_path} lists an input file for {key}, no such field")
-        _set(data, key, str(run.input_path(entry).absolute()))
+        dotted_set(data, key, str(run.input_path(entry).absolute()))
     config = resolve_config(experiment.Config, base=data)  # a one-line error if invalid
     assert isinstance(config, ExperimentConfig)
     return config.model_dump(mode="json"), config
@@ -360,7 +339,7 @@ def run_experiment(
         experiment.check(config)
         check_size(experiment.task_count(config), yes)
         config_json = config.model_dump(mode="json")
-        inputs = _read_inputs(experiment.Config, config_json)
+        inputs = _read_inputs(experiment, config_json)
         if out is not None:
             _check_out(out)
         check_out(out if out is not None else Path("runs") / name)
@@ -399,6 +378,7 @@ def run_experiment(
     except StorageError as exc:
         raise StorageError(f"{exc}; then continue with --resume {run.root}") from None
     finally:
+        run.close()
         lock.release()
 
 
@@ -419,10 +399,12 @@ def _execute(
     config_json, config = _task_config(experiment, saved, run)
     tasks = experiment.tasks(config)
     _check_tasks(tasks)
-    done = [t for t in tasks if run.has_result(t.task_id)]
+    saved_ids = run.saved_ids()
+    done = [t for t in tasks if t.task_id in saved_ids]
+    pending = [t for t in tasks if t.task_id not in saved_ids]
+    del saved_ids
     for task in done:
         run.load_result(task, digest)  # a damaged or foreign result is reported now
-    pending = [t for t in tasks if not run.has_result(t.task_id)]
     specs = [
         TaskSpec(
             experiment_path,
@@ -497,15 +479,18 @@ def finish_run(
     run: RunDir,
     digest: str,
 ) -> dict[str, Any]:
-    """Stack the saved results into ``metrics.parquet`` and summarise them (timing added)."""
-    results: dict[str, TaskResult] = {t.task_id: run.load_result(t, digest) for t in tasks}
+    """Stack the saved results into ``metrics.parquet`` and summarise them (timing added).
+
+    Both read the results from the store one at a time (:class:`~hrlkit.runner.store.Results`):
+    memory holds one result at a time, plus what the summary keeps of each."""
+    results = run.results(tasks, digest)
     run.write_metrics(tasks, results)
     summary = json.loads(dumps_json(experiment.summarize(config, results)))
     summary = null_non_finite(summary)
     timing = summary.get("timing")
     summary["timing"] = {
         **(timing if isinstance(timing, dict) else {}),
-        "tasks": {task_id: result.timing for task_id, result in results.items()},
+        "tasks": {task.task_id: run.load_timing(task, digest) for task in tasks},
     }
     return summary
 
@@ -543,4 +528,5 @@ def report_run(run_dir: Path) -> Path:
         with _sigterm_interrupts():
             return render(experiment, config, run)
     finally:
+        run.close()
         lock.release()

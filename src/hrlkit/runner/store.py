@@ -32,24 +32,32 @@ payload's digest before it is used. JSON non-finite floats are written as ``NaN`
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import io
 import json
 import os
 import re
+import sqlite3
 import stat
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hrlkit.errors import CheckpointError
+from hrlkit.errors import CheckpointError, StorageError
 from hrlkit.experiments.base import Task, TaskResult
-from hrlkit.runner.safeio import write_bytes, write_stream, write_text
+from hrlkit.runner.safeio import write_stream, write_text
 
-RUN_FORMAT = "hrlkit-run/2"
+RUN_FORMAT = "hrlkit-run/3"
 TASK_FORMAT = "hrlkit-task/1"
+STORE_NAME = "tasks.sqlite"
+#: Rows per row group of ``metrics.parquet`` (pyarrow's default for ``pq.write_table``).
+ROW_GROUP_ROWS = 1024 * 1024
+#: The files SQLite keeps beside the store while it is open (or after a kill).
+STORE_SIDE_FILES = ("-wal", "-shm", "-journal")
 
 
 def _jsonable(value: Any) -> Any:
@@ -119,6 +127,105 @@ def run_hash(
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+class TaskStore:
+    """Finished tasks in one SQLite database in WAL mode (``DIR/tasks.sqlite``).
+
+    One row per task: its JSON record, the SHA-256 of that record, and its metrics (an
+    ``.npz`` without pickles). A save is one transaction, committed with
+    ``synchronous=FULL`` (the write-ahead log is fsynced before the commit returns), so a
+    kill or a power loss leaves a task saved whole or not at all, and resume finds every
+    committed task. The database and its side files are refused if they are links.
+    """
+
+    _SCHEMA = (
+        "CREATE TABLE IF NOT EXISTS results (task_id TEXT PRIMARY KEY NOT NULL, "
+        "record TEXT NOT NULL, record_sha256 TEXT NOT NULL, metrics BLOB NOT NULL)"
+    )
+
+    def __init__(self, path: Path, root: Path) -> None:
+        self.path = Path(path)
+        for suffix in ("", *STORE_SIDE_FILES):
+            side = Path(f"{self.path}{suffix}")
+            if side.is_symlink() or (side.exists() and not side.is_file()):
+                raise StorageError(
+                    f"{side} is a symbolic link or not a regular file; a run directory holds "
+                    "no links: replace it with the file it stands for"
+                )
+        created = not self.path.exists()
+        try:
+            self._db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=FULL")
+            self._db.execute(self._SCHEMA)
+        except sqlite3.Error as exc:
+            raise self._error(exc, "open") from None
+        if created:  # the new files' directory entries, durable once
+            fd = os.open(root, os.O_RDONLY | os.O_DIRECTORY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+    def _error(self, exc: sqlite3.Error, verb: str) -> Exception:
+        code = getattr(exc, "sqlite_errorcode", None)
+        if code == sqlite3.SQLITE_FULL:
+            return StorageError(
+                f"no space left on the device to {verb} {self.path}; free some space"
+            )
+        if isinstance(exc, sqlite3.DatabaseError) and code in (
+            sqlite3.SQLITE_CORRUPT,
+            sqlite3.SQLITE_NOTADB,
+        ):
+            return CheckpointError(
+                f"{self.path} is corrupt ({exc}); hrlkit changed nothing; restore it from a "
+                "backup of this run, or move it away and resume to recompute every task"
+            )
+        return StorageError(f"cannot {verb} {self.path}: {exc}")
+
+    def close(self) -> None:
+        with contextlib.suppress(sqlite3.Error):
+            self._db.close()
+
+    def put(self, task_id: str, record: str, metrics: bytes) -> None:
+        """Save (or replace) one task's row in one committed transaction."""
+        digest = hashlib.sha256(record.encode("utf-8")).hexdigest()
+        try:
+            with self._db:
+                self._db.execute("BEGIN IMMEDIATE")
+                self._db.execute(
+                    "INSERT OR REPLACE INTO results VALUES (?, ?, ?, ?)",
+                    (task_id, record, digest, metrics),
+                )
+        except sqlite3.Error as exc:
+            raise self._error(exc, "write to") from None
+
+    def get(self, task_id: str, *, metrics: bool = True) -> tuple[str, str, bytes | None] | None:
+        """(record, its SHA-256, metrics or None) of a task, or None if it has no row."""
+        column = "metrics" if metrics else "NULL"
+        try:
+            row = self._db.execute(
+                f"SELECT record, record_sha256, {column} FROM results WHERE task_id = ?",
+                (task_id,),
+            ).fetchone()
+        except sqlite3.Error as exc:
+            raise self._error(exc, "read") from None
+        if row is None:
+            return None
+        text, digest, payload = row
+        if not isinstance(text, str) or not isinstance(digest, str):
+            text, digest = "", ""  # a row edited into other types fails the digest check
+        if metrics and not isinstance(payload, bytes):
+            payload = b""  # a row edited into other types fails the digest check
+        return text, digest, payload
+
+    def ids(self) -> set[str]:
+        """The task ids that have a row."""
+        try:
+            return {row[0] for row in self._db.execute("SELECT task_id FROM results")}
+        except sqlite3.Error as exc:
+            raise self._error(exc, "read") from None
+
+
 class RunDir:
     """Paths and readers/writers of one run directory."""
 
@@ -136,6 +243,8 @@ class RunDir:
         self.report_path = self.root / "report.html"
         self.tensorboard_dir = self.root / "tensorboard"
         self.unfinished_path = self.root / ".unfinished"
+        self.store_path = self.root / STORE_NAME
+        self._store: TaskStore | None = None
 
     def is_run(self) -> bool:
         """Does the directory hold a ``config.json`` (even a broken one, or a link)?"""
@@ -165,7 +274,12 @@ class RunDir:
             found = saved.get("format") if isinstance(saved, dict) else None
             raise CheckpointError(
                 f"{self.config_path} is not an {RUN_FORMAT} run config (format {found!r}); "
-                + ("it was made by another hrlkit version" if found else keep)
+                + (
+                    "it was made by another hrlkit version; rerun it with this one, or read it "
+                    "with the version that made it"
+                    if found
+                    else keep
+                )
             )
         seed = saved.get("run_seed")
         problems = [
@@ -228,24 +342,35 @@ class RunDir:
 
     # -- tasks -------------------------------------------------------------------------------
 
-    def _task_paths(self, task_id: str) -> tuple[Path, Path, Path]:
-        stem = task_file_stem(task_id)
-        return (
-            self.tasks_dir / f"{stem}.npz",
-            self.tasks_dir / f"{stem}.json",
-            self.tasks_dir / f"{stem}.error.json",
-        )
+    @property
+    def store(self) -> TaskStore:
+        """The run's store of finished tasks (opened, or created, on first use)."""
+        if self._store is None:
+            self._store = TaskStore(self.store_path, self.root)
+        return self._store
 
-    def has_result(self, task_id: str) -> bool:
-        return self._task_paths(task_id)[1].is_file()
+    def close(self) -> None:
+        """Close the task store (its write-ahead log is merged into ``tasks.sqlite``)."""
+        if self._store is not None:
+            self._store.close()
+            self._store = None
+
+    def _error_path(self, task_id: str) -> Path:
+        return self.tasks_dir / f"{task_file_stem(task_id)}.error.json"
+
+    def saved_ids(self) -> set[str]:
+        """The ids of every task the store holds a result for."""
+        return self.store.ids() if self.has_store() else set()
+
+    def has_store(self) -> bool:
+        return os.path.lexists(self.store_path)
 
     def save_result(self, task: Task, run_seed: int, digest: str, result: TaskResult) -> None:
-        """Save a finished task: metrics first, then the JSON that marks it done.
+        """Save a finished task in one transaction: its record and metrics together.
 
         A ValueError if the result is malformed (the task's failure); a StorageError if it
         cannot be written (the run's: the disk is full, a link is in the way).
         """
-        metrics_path, record_path, error_path = self._task_paths(task.task_id)
         columns = {name: np.asarray(values) for name, values in result.metrics.items()}
         lengths = {len(v) for v in columns.values() if v.ndim == 1}
         if any(v.ndim != 1 for v in columns.values()) or len(lengths) > 1:
@@ -272,22 +397,52 @@ class RunDir:
             "timing": result.timing,
         }
         text = dumps_json(record)  # a result that is not JSON fails here, before any write
-        write_bytes(metrics_path, payload, root=self.root)
-        write_text(record_path, text, root=self.root)
-        error_path.unlink(missing_ok=True)
+        self.store.put(task.task_id, text, payload)
+        self._error_path(task.task_id).unlink(missing_ok=True)
 
     def load_result(self, task: Task, digest: str | None = None) -> TaskResult:
         """A saved task result, checked against the config hash ``digest`` (None: this run's
-        ``config.json``'s), the task's id and seed and the metrics' SHA-256; a one-line
-        CheckpointError naming the file if any differ."""
+        ``config.json``'s), the task's id and seed and the SHA-256 of its record and metrics;
+        a one-line CheckpointError naming the store and the task if any differ."""
         if digest is None:
             digest = self.read_config()["config_hash"]
-        metrics_path, record_path, _ = self._task_paths(task.task_id)
+        record, payload = self._checked_row(task, digest, metrics=True)
+        assert payload is not None
+        with np.load(io.BytesIO(payload), allow_pickle=False) as npz:
+            metrics = {name: npz[name] for name in record["columns"]}
+        return TaskResult(metrics=metrics, data=record["data"], timing=record["timing"])
+
+    def load_timing(self, task: Task, digest: str) -> dict[str, Any]:
+        """A saved task's ``timing`` (its record checked; the metrics left unread)."""
+        return self._checked_row(task, digest, metrics=False)[0]["timing"]
+
+    def records(self) -> Iterator[dict[str, Any]]:
+        """Every saved task's record (data and timing, no metrics), by task id, each checked
+        against this run's config hash like :meth:`load_result` checks it."""
+        digest = self.read_config()["config_hash"]
+        for task_id in sorted(self.saved_ids()):
+            system, condition, seed = task_id.rsplit("/", 2)
+            index = int(seed.removeprefix("seed")) if seed.removeprefix("seed").isdigit() else -1
+            yield self._checked_row(Task(system, condition, index), digest, metrics=False)[0]
+
+    def _checked_row(
+        self, task: Task, digest: str, *, metrics: bool
+    ) -> tuple[dict[str, Any], bytes | None]:
+        where = f"task {task.task_id} in {self.store_path}"
         redo = (
-            f"remove {record_path.name} and {metrics_path.name} from {self.tasks_dir} "
-            "and resume to recompute this one task"
+            f'delete it (sqlite3 {self.store_path} "DELETE FROM results WHERE task_id = '
+            f"'{task.task_id}'\") and resume to recompute this one task"
         )
-        record = read_json(record_path, "task result", redo)
+        row = self.store.get(task.task_id, metrics=metrics)
+        if row is None:
+            raise CheckpointError(f"{where} is missing; resume with --resume {self.root}")
+        text, record_sha256, payload = row
+        if hashlib.sha256(text.encode("utf-8")).hexdigest() != record_sha256:
+            raise CheckpointError(f"{where}: its record is corrupt (SHA-256 differs); {redo}")
+        try:
+            record = json.loads(text)
+        except json.JSONDecodeError:
+            raise CheckpointError(f"{where}: its record is not JSON; {redo}") from None
         expected = {
             "format": TASK_FORMAT,
             "task_id": task.task_id,
@@ -296,40 +451,33 @@ class RunDir:
             "seed_index": task.seed_index,
         }
         if not isinstance(record, dict):
-            raise CheckpointError(f"{record_path} is not a task record; {redo}")
+            raise CheckpointError(f"{where} is not a task record; {redo}")
         for key, value in expected.items():
             if record.get(key) != value:
                 raise CheckpointError(
-                    f"{record_path} does not belong to task {task.task_id} of this run ({key} is "
+                    f"{where} does not belong to task {task.task_id} of this run ({key} is "
                     f"{record.get(key)!r}, not {value!r}); {redo}"
                 )
         if record.get("config_hash") != digest:
             raise CheckpointError(
-                f"{record_path} was computed with another config, seed or input files than this "
+                f"{where} was computed with another config, seed or input files than this "
                 f"run's config.json; {redo}"
             )
         if not isinstance(record.get("columns"), list) or not all(
             isinstance(record.get(k), dict) for k in ("data", "timing")
         ):
-            raise CheckpointError(f"{record_path} lacks its columns, data or timing; {redo}")
-        try:
-            payload = metrics_path.read_bytes()
-        except OSError as exc:
+            raise CheckpointError(f"{where} lacks its columns, data or timing; {redo}")
+        if payload is not None and hashlib.sha256(payload).hexdigest() != record.get(
+            "metrics_sha256"
+        ):
             raise CheckpointError(
-                f"metrics of task {task.task_id} ({metrics_path}) cannot be read "
-                f"({exc.strerror}); {redo}"
-            ) from None
-        if hashlib.sha256(payload).hexdigest() != record.get("metrics_sha256"):
-            raise CheckpointError(
-                f"metrics of task {task.task_id} ({metrics_path}) are corrupt or truncated "
-                f"(SHA-256 differs from {record_path.name}); {redo}"
+                f"metrics of {where} are corrupt or truncated (SHA-256 differs from its "
+                f"record); {redo}"
             )
-        with np.load(io.BytesIO(payload), allow_pickle=False) as npz:
-            metrics = {name: npz[name] for name in record["columns"]}
-        return TaskResult(metrics=metrics, data=record["data"], timing=record["timing"])
+        return record, payload
 
     def save_error(self, task: Task, run_seed: int, message: str, traceback_text: str) -> Path:
-        _, _, error_path = self._task_paths(task.task_id)
+        error_path = self._error_path(task.task_id)
         record = {
             "task_id": task.task_id,
             "system": task.system,
@@ -347,27 +495,65 @@ class RunDir:
 
     # -- the stacked outputs -----------------------------------------------------------------
 
-    def write_metrics(self, tasks: list[Task], results: dict[str, TaskResult]) -> None:
-        """``metrics.parquet``: every task's rows, in task order, with system/condition/seed."""
+    def results(self, tasks: Sequence[Task], digest: str) -> Results:
+        """The saved results of ``tasks``, read from the store one at a time on access."""
+        by_id = {task.task_id: task for task in tasks}
+        return Results(list(by_id), lambda task_id: self.load_result(by_id[task_id], digest))
+
+    def write_metrics(self, tasks: Sequence[Task], results: Mapping[str, TaskResult]) -> None:
+        """``metrics.parquet``: every task's rows, in task order, with system/condition/seed.
+
+        Streamed: one pass finds the columns' common schema (as ``pa.concat_tables`` would
+        promote them), a second writes row groups of :data:`ROW_GROUP_ROWS` rows (pyarrow's
+        default, so the file is the one ``pq.write_table`` of all rows at once would write);
+        memory holds at most one row group, whatever the number of tasks.
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        tables = []
-        for task in tasks:
-            metrics = results[task.task_id].metrics
-            rows = len(next(iter(metrics.values()))) if metrics else 0
+        def table(task: Task, result: TaskResult) -> pa.Table:
+            rows = len(next(iter(result.metrics.values()))) if result.metrics else 0
             columns: dict[str, Any] = {
                 "system": pa.array([task.system] * rows, pa.string()),
                 "condition": pa.array([task.condition] * rows, pa.string()),
                 "seed": pa.array(np.full(rows, task.seed_index, dtype=np.int64)),
             }
-            for name, values in metrics.items():
+            for name, values in result.metrics.items():
                 if name in columns:
                     raise ValueError(f"metrics column '{name}' is reserved for the runner")
                 columns[name] = pa.array(values)
-            tables.append(pa.table(columns))
-        table = pa.concat_tables(tables, promote_options="default") if tables else pa.table({})
-        write_stream(self.metrics_path, lambda f: pq.write_table(table, f), root=self.root)
+            return pa.table(columns)
+
+        if not tasks:
+            empty = pa.table({})
+            write_stream(self.metrics_path, lambda f: pq.write_table(empty, f), root=self.root)
+            return
+        schema = pa.unify_schemas(
+            [table(t, results[t.task_id]).schema for t in tasks], promote_options="default"
+        )
+
+        def fill(f: Any) -> None:
+            with pq.ParquetWriter(f, schema) as writer:
+                pending: list[pa.Table] = []
+                rows, wrote = 0, False
+                for task in tasks:
+                    part = table(task, results[task.task_id])
+                    missing = [n for n in schema.names if n not in part.column_names]
+                    for name in missing:
+                        part = part.append_column(
+                            schema.field(name), pa.nulls(part.num_rows, schema.field(name).type)
+                        )
+                    pending.append(part.select(schema.names).cast(schema))
+                    rows += part.num_rows
+                    if rows >= ROW_GROUP_ROWS:
+                        whole = pa.concat_tables(pending)
+                        cut = rows - rows % ROW_GROUP_ROWS
+                        writer.write_table(whole.slice(0, cut), row_group_size=ROW_GROUP_ROWS)
+                        pending, rows, wrote = [whole.slice(cut)], rows - cut, True
+                if rows or not wrote:
+                    writer.write_table(pa.concat_tables(pending), row_group_size=ROW_GROUP_ROWS)
+
+        write_stream(self.metrics_path, fill, root=self.root)
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         """``summary.json``, then ``outputs.json`` vouching for it and ``metrics.parquet``."""
@@ -405,6 +591,31 @@ class RunDir:
             )
         self.check_outputs()
         return read_json(self.summary_path, "summary", f"resume with --resume {self.root}")
+
+
+class Results(Mapping[str, TaskResult]):
+    """Task results by task id, in task order, each loaded (and checked) when it is looked up
+    and not kept: a summary over any number of tasks holds one result at a time, plus what it
+    keeps of each. ``in`` and ``len`` need no loading."""
+
+    def __init__(self, ids: Sequence[str], load: Callable[[str], TaskResult]) -> None:
+        self._ids = list(ids)
+        self._known = set(self._ids)
+        self._load = load
+
+    def __getitem__(self, task_id: str) -> TaskResult:
+        if task_id not in self._known:
+            raise KeyError(task_id)
+        return self._load(task_id)
+
+    def __contains__(self, task_id: object) -> bool:
+        return task_id in self._known
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._ids)
+
+    def __len__(self) -> int:
+        return len(self._ids)
 
 
 def _valid_inputs(inputs: Any) -> bool:
