@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import json
 import os
 import shutil
 import signal
+import sqlite3
 import subprocess
 import sys
 import tempfile
@@ -105,8 +107,38 @@ def has_checkpoint(run: Path) -> bool:
     return any(not p.name.endswith(".progress.json") for p in (run / "checkpoints").glob("*.json"))
 
 
+def store_rows(run: Path) -> list[tuple[str, str]]:
+    """(task id, record) of every task in a run's store (read-only; none while it is missing
+    or still being created)."""
+    path = run / "tasks.sqlite"
+    if not path.exists():
+        return []
+    try:
+        with contextlib.closing(sqlite3.connect(f"file:{path}?mode=ro", uri=True)) as db:
+            return list(db.execute("SELECT task_id, record FROM results"))
+    except sqlite3.Error:
+        return []
+
+
 def done_tasks(run: Path) -> int:
-    return len([p for p in (run / "tasks").glob("*.json") if not p.name.endswith(".error.json")])
+    return len(store_rows(run))
+
+
+def edit_row(run: Path, task_id: str, change: Callable[[dict], None], digest: bool) -> None:
+    """Edit one task's row of the store (``change`` gets record (a dict) and metrics); with
+    ``digest`` the record's SHA-256 is recomputed, as a forger would."""
+    with contextlib.closing(sqlite3.connect(run / "tasks.sqlite")) as db, db:
+        record, old, metrics = db.execute(
+            "SELECT record, record_sha256, metrics FROM results WHERE task_id = ?", (task_id,)
+        ).fetchone()
+        row = {"record": json.loads(record), "metrics": metrics}
+        change(row)
+        text = json.dumps(row["record"])
+        new = hashlib.sha256(text.encode()).hexdigest() if digest else old
+        db.execute(
+            "UPDATE results SET record = ?, record_sha256 = ?, metrics = ? WHERE task_id = ?",
+            (text, new, row["metrics"], task_id),
+        )
 
 
 def kill_group(process: subprocess.Popen[str]) -> None:
@@ -248,20 +280,50 @@ def main() -> int:
 
         return damage
 
-    task = "tasks/flat__default__seed1"
+    task = "flat/default/seed1"
+
+    def copy_row(run: Path) -> None:
+        record = dict(store_rows(run))[task]
+        with contextlib.closing(sqlite3.connect(run / "tasks.sqlite")) as db, db:
+            row = db.execute("SELECT record_sha256, metrics FROM results WHERE task_id = ?",
+                             (task,)).fetchone()  # fmt: skip
+            db.execute("UPDATE results SET record = ?, record_sha256 = ?, metrics = ? "
+                       "WHERE task_id = 'flat/default/seed0'", (record, *row))  # fmt: skip
+
+    def flip_in_file(run: Path) -> None:
+        path = run / "tasks.sqlite"
+        data = bytearray(path.read_bytes())
+        data[data.index(f'"task_id": "{task}"'.encode()) + 20] ^= 0x01
+        path.write_bytes(bytes(data))
+
+    def half(data: bytes) -> bytes:
+        return data[: len(data) // 2]
+
+    def flipped(data: bytes) -> bytes:
+        out = bytearray(data)
+        out[len(out) // 2] ^= 0x01
+        return bytes(out)
+
     # fmt: off
     corruptions: list[tuple[str, Callable[[Path], None], str, str]] = [
-        ("task .npz truncated", lambda r: truncate(r / f"{task}.npz"), "resume", "corrupt"),
-        ("task .npz bit flipped", lambda r: flip(r / f"{task}.npz"), "resume", "corrupt"),
-        ("task .npz empty", lambda r: (r / f"{task}.npz").write_bytes(b""), "resume", "corrupt"),
-        ("task .json truncated", lambda r: truncate(r / f"{task}.json"), "resume", "corrupt"),
-        ("task .json without data",
-         lambda r: (r / f"{task}.json").write_text(json.dumps(
-             {k: v for k, v in json.loads((r / f"{task}.json").read_text()).items()
-              if k != "data"})), "resume", "lacks"),
-        ("task of seed 1 copied over seed 0",
-         lambda r: [shutil.copy(r / f"{task}{s}", r / f"tasks/flat__default__seed0{s}")
-                    for s in (".json", ".npz")], "resume", "does not belong"),
+        ("task metrics truncated", lambda r: edit_row(
+            r, task, lambda row: row.update(metrics=half(row["metrics"])), True),
+         "resume", "corrupt"),
+        ("task metrics bit flipped", lambda r: edit_row(
+            r, task, lambda row: row.update(metrics=flipped(row["metrics"])), True),
+         "resume", "corrupt"),
+        ("task metrics empty", lambda r: edit_row(
+            r, task, lambda row: row.update(metrics=b""), True), "resume", "corrupt"),
+        ("task record edited", lambda r: edit_row(
+            r, task, lambda row: row["record"]["timing"].update(seconds=1.0), False),
+         "resume", "record is corrupt"),
+        ("task record without data (digest forged)", lambda r: edit_row(
+            r, task, lambda row: row["record"].pop("data"), True), "resume", "lacks"),
+        ("task of seed 1 copied over seed 0", copy_row, "resume", "does not belong"),
+        ("tasks.sqlite bit flipped in a record", flip_in_file, "resume", "record is corrupt"),
+        ("tasks.sqlite truncated", lambda r: truncate(r / "tasks.sqlite"), "resume", "corrupt"),
+        ("tasks.sqlite overwritten", lambda r: (r / "tasks.sqlite").write_bytes(b"x" * 8192),
+         "resume", "corrupt"),
         ("config.json edited (noise.scale)",
          edit_config(lambda c: c["config"]["noise"].update(scale=2.0)), "resume", "edited"),
         ("config.json truncated", lambda r: truncate(r / "config.json"), "report", "restore"),
@@ -335,7 +397,7 @@ def main() -> int:
                    input_edited)  # fmt: skip
 
     for name, command in [("report.html", "report"), ("figures/return.png", "report"),
-                          ("figures", "report"), ("tasks", "resume"),
+                          ("figures", "report"), ("tasks.sqlite", "resume"),
                           ("checkpoints", "resume"), ("tensorboard", "resume"),
                           ("config.json", "report")]:  # fmt: skip
         if only(f"link {name}"):
@@ -352,7 +414,7 @@ def main() -> int:
         loser = err1 if first.returncode else err2
         check("in use by another hrlkit process (pid" in loser
               or "already holds a run" in loser, loser)  # fmt: skip
-        seeds = {json.loads(p.read_text())["run_seed"] for p in (run / "tasks").glob("*.json")}
+        seeds = {json.loads(record)["run_seed"] for _, record in store_rows(run)}
         check(len(seeds) == 1, f"tasks of seeds {seeds} mixed")
         return f"one exit 0, one exit 2 ({loser.strip()[7:60]}…); one seed"
 

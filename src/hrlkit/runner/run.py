@@ -3,6 +3,8 @@
 The final ``metrics.parquet`` and ``summary.json`` are always built from the task results *as
 saved on disk*, in task order, so a run resumed any number of times ends byte-identical
 (outside ``summary["timing"]``) to one that never stopped, whatever the backend or workers.
+They are streamed: results are read from the store one at a time, so the parent's memory does
+not grow with the number of tasks (beyond what a summary keeps of each).
 
 A run holds an exclusive lock on its directory from the first check to the last write (a
 second process is refused with the holder's pid; a dead holder's lock is taken over), starts

@@ -7,9 +7,14 @@
     DIR/.config.json.orig        the same bytes: what to restore a damaged config.json from
     DIR/inputs/<field><suffix>   a copy of every input file the config names (``map=FILE``),
                                  hashed into the config hash; resume and report read the copy
-    DIR/tasks/<task>.npz         one finished task's metrics columns (allow_pickle=False)
-    DIR/tasks/<task>.json        its data and timing, the config hash, its task id and seed and
-                                 the SHA-256 of the .npz; written last, so it marks the task done
+    DIR/tasks.sqlite             every finished task, one row each, in SQLite (WAL mode): its
+                                 record (JSON: data and timing, the config hash, its task id and
+                                 seed, the SHA-256 of its metrics), the SHA-256 of that record,
+                                 and its metrics columns as an .npz (allow_pickle=False); a row
+                                 is written in one transaction, so it marks the task done
+    DIR/tasks.sqlite-wal, -shm   SQLite's write-ahead log and index while the store is open
+                                 (merged into tasks.sqlite when the run ends; a kill leaves them,
+                                 and the next open recovers every committed task from them)
     DIR/tasks/<task>.error.json  a task that raised: task id, seed, traceback
     DIR/checkpoints/<task>.*     a running task's last checkpoint (removed when it finishes)
     DIR/metrics.parquet          all tasks stacked in task order, plus system, condition, seed
@@ -25,8 +30,9 @@
 ``<task>`` is the task id with ``/`` replaced by ``__``. Every file is written by
 :mod:`hrlkit.runner.safeio` (atomic, fsynced, never through a link). Nothing here is a pickle:
 a run directory someone sends you cannot execute code when you resume it or render its report.
-Every saved task is checked against the run's config hash, its own id and seed and its
-payload's digest before it is used. JSON non-finite floats are written as ``NaN``/``Infinity``
+Every saved task is checked against the run's config hash, its own id and seed and the
+digests of its record and metrics before it is used. One store rather than two files per task:
+a 20,000-task run is 7 files, not 40,000 (measurements in the README's runner section). JSON non-finite floats are written as ``NaN``/``Infinity``
 (as Python's json module does).
 """
 
