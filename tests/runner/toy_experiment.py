@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import signal
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -98,7 +99,9 @@ class Toy(Experiment):
             timing={"resumed_at_episode": float(start)},
         )
 
-    def summarize(self, config: ExperimentConfig, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(
+        self, config: ExperimentConfig, results: Mapping[str, TaskResult]
+    ) -> dict[str, Any]:
         assert isinstance(config, ToyConfig)
         systems: dict[str, Any] = {}
         for system in config.systems:

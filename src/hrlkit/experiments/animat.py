@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal, Self
 
@@ -404,11 +405,14 @@ class AnimatExperiment(Experiment):
         for system in kinds.values():
             _agent(cfg, system).learn(_env(cfg), 1, np.random.default_rng(0), max_trial_steps=10)
 
-    def summarize(self, config: ExperimentConfig, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(
+        self, config: ExperimentConfig, results: Mapping[str, TaskResult]
+    ) -> dict[str, Any]:
         cfg = _cfg(config)
         paper = cfg.map is None
         per_system: dict[str, list[tuple[int, TaskResult]]] = {}
-        for task_id, res in sorted(results.items()):
+        for task_id in sorted(results):
+            res = results[task_id]
             system, _, seed = task_id.split("/")
             per_system.setdefault(system, []).append((int(seed.removeprefix("seed")), res))
         summary: dict[str, Any] = {"systems": list(per_system)}

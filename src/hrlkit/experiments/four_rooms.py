@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
@@ -304,7 +305,7 @@ class FourRooms(Experiment):
             metrics[f"transition_error_{name}"] = errors[:, 1]
         return TaskResult(metrics=metrics, timing={"seconds": 0.0, "steps": float(marks[-1])})
 
-    def summarize(self, config: Any, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(self, config: Any, results: Mapping[str, TaskResult]) -> dict[str, Any]:
         by: dict[tuple[str, str], list[TaskResult]] = {}
         for task in self.tasks(config):
             if task.task_id in results:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import functools
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -152,7 +152,7 @@ class HamMaze(Experiment):
 
         return learning_curve(agent, model, checkpoints(config), rng, value)
 
-    def summarize(self, config: Any, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(self, config: Any, results: Mapping[str, TaskResult]) -> dict[str, Any]:
         optimal = optimal_values(config.move_probability, config.gamma)
         summary: dict[str, Any] = {
             "optimal_start_value": optimal,

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -152,7 +153,7 @@ class HamParr(Experiment):
         )
         return result
 
-    def summarize(self, config: Any, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(self, config: Any, results: Mapping[str, TaskResult]) -> dict[str, Any]:
         model = _world(config.move_probability)
         joint = _joint(config.move_probability, config.gamma)
         plans = planning(config.move_probability, config.gamma)

@@ -13,6 +13,7 @@ learns in chunks; after each, its greedy policy is valued exactly over the start
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -86,7 +87,7 @@ class PengTraces(Experiment):
             timing={"seconds": seconds, "steps": float(steps[-1])},
         )
 
-    def summarize(self, config: Any, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(self, config: Any, results: Mapping[str, TaskResult]) -> dict[str, Any]:
         summary: dict[str, Any] = {"worlds": {}}
         for world in WORLDS:
             v_star = optimal_start_value(world)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -293,7 +294,7 @@ class StandUpExperiment(Experiment):
         )
         return HierarchicalStandUp(upper, lower)
 
-    def summarize(self, config: Any, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(self, config: Any, results: Mapping[str, TaskResult]) -> dict[str, Any]:
         groups: dict[str, list[TaskResult]] = {}
         for task_id, r in results.items():
             system, condition, _ = task_id.split("/")

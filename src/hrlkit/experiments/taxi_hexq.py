@@ -25,6 +25,7 @@ import functools
 import json
 import time
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Self
 
@@ -240,7 +241,7 @@ class TaxiHexq(Experiment):
             timing=timing,
         )
 
-    def summarize(self, config: Any, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(self, config: Any, results: Mapping[str, TaskResult]) -> dict[str, Any]:
         by: dict[tuple[str, str], list[TaskResult]] = {}
         for task in self.tasks(config):
             if task.task_id in results:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import functools
 import json
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal, Self
 
@@ -195,7 +196,7 @@ class TaxiMaxq(Experiment):
             timing={"seconds": result.seconds, "steps": float(result.steps)},
         )
 
-    def summarize(self, config: Any, results: dict[str, TaskResult]) -> dict[str, Any]:
+    def summarize(self, config: Any, results: Mapping[str, TaskResult]) -> dict[str, Any]:
         by: dict[tuple[str, str], list[TaskResult]] = {}
         for task in self.tasks(config):
             if task.task_id in results:

@@ -30,10 +30,13 @@
 ``<task>`` is the task id with ``/`` replaced by ``__``. Every file is written by
 :mod:`hrlkit.runner.safeio` (atomic, fsynced, never through a link). Nothing here is a pickle:
 a run directory someone sends you cannot execute code when you resume it or render its report.
-Every saved task is checked against the run's config hash, its own id and seed and the
-digests of its record and metrics before it is used. One store rather than two files per task:
-a 20,000-task run is 7 files, not 40,000 (measurements in the README's runner section). JSON non-finite floats are written as ``NaN``/``Infinity``
+Every saved task is checked against the run's config hash, its own id and seed and its
+payload's digest before it is used. JSON non-finite floats are written as ``NaN``/``Infinity``
 (as Python's json module does).
+
+One store rather than two files per task: past ~10^4 tasks a directory of per-task files costs
+more than the tasks; a task's row also carries the SHA-256 of its record, so an edited record
+is refused as an edited ``.npz`` is.
 """
 
 from __future__ import annotations
