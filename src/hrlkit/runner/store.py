@@ -512,10 +512,11 @@ class RunDir:
     def write_metrics(self, tasks: Sequence[Task], results: Mapping[str, TaskResult]) -> None:
         """``metrics.parquet``: every task's rows, in task order, with system/condition/seed.
 
-        Streamed: one pass finds the columns' common schema (as ``pa.concat_tables`` would
-        promote them), a second writes row groups of :data:`ROW_GROUP_ROWS` rows (pyarrow's
-        default, so the file is the one ``pq.write_table`` of all rows at once would write);
-        memory holds at most one row group, whatever the number of tasks.
+        Streamed, in row groups of :data:`ROW_GROUP_ROWS` rows (pyarrow's default, so the file
+        is the one ``pq.write_table`` of all rows at once would write); memory holds at most one
+        row group, whatever the number of tasks. One pass when every task has the first task's
+        columns; otherwise a first pass finds their common schema (as ``pa.concat_tables``
+        promotes them: a column a task lacks is null there) and a second writes.
         """
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -537,16 +538,18 @@ class RunDir:
             empty = pa.table({})
             write_stream(self.metrics_path, lambda f: pq.write_table(empty, f), root=self.root)
             return
-        schema = pa.unify_schemas(
-            [table(t, results[t.task_id]).schema for t in tasks], promote_options="default"
-        )
 
-        def fill(f: Any) -> None:
+        class SchemaChanged(Exception):
+            pass
+
+        def fill(f: Any, schema: pa.Schema, strict: bool) -> None:
             with pq.ParquetWriter(f, schema) as writer:
                 pending: list[pa.Table] = []
                 rows, wrote = 0, False
                 for task in tasks:
                     part = table(task, results[task.task_id])
+                    if strict and part.schema != schema:
+                        raise SchemaChanged
                     missing = [n for n in schema.names if n not in part.column_names]
                     for name in missing:
                         part = part.append_column(
@@ -562,7 +565,14 @@ class RunDir:
                 if rows or not wrote:
                     writer.write_table(pa.concat_tables(pending), row_group_size=ROW_GROUP_ROWS)
 
-        write_stream(self.metrics_path, fill, root=self.root)
+        first = table(tasks[0], results[tasks[0].task_id]).schema
+        try:  # every task has the first one's columns (every experiment so far): one pass
+            write_stream(self.metrics_path, lambda f: fill(f, first, True), root=self.root)
+        except SchemaChanged:
+            schema = pa.unify_schemas(
+                [table(t, results[t.task_id]).schema for t in tasks], promote_options="default"
+            )
+            write_stream(self.metrics_path, lambda f: fill(f, schema, False), root=self.root)
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         """``summary.json``, then ``outputs.json`` vouching for it and ``metrics.parquet``."""
