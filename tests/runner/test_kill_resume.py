@@ -36,10 +36,11 @@ def test_sigkill_then_resume_is_byte_identical(toy: str, tmp_path: Path) -> None
         # wait until some tasks are saved and a later one has checkpointed, then kill everything
         while time.monotonic() < deadline and process.poll() is None:
             done = saved_tasks(run)
-            checkpoints = [  # a checkpoint's sidecar, not a progress report (written earlier)
+            saved = {task.replace("/", "__") + ".json" for task in done}
+            checkpoints = [  # the sidecar of an unsaved task, not a progress report
                 p
                 for p in (run / "checkpoints").glob("*.json")
-                if not p.name.endswith(PROGRESS_SUFFIX)
+                if not p.name.endswith(PROGRESS_SUFFIX) and p.name not in saved
             ]
             if done and checkpoints:
                 break
