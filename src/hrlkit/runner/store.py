@@ -513,10 +513,11 @@ class RunDir:
         """``metrics.parquet``: every task's rows, in task order, with system/condition/seed.
 
         Streamed, in row groups of :data:`ROW_GROUP_ROWS` rows (pyarrow's default, so the file
-        is the one ``pq.write_table`` of all rows at once would write); memory holds at most one
-        row group, whatever the number of tasks. One pass when every task has the first task's
-        columns; otherwise a first pass finds their common schema (as ``pa.concat_tables``
-        promotes them: a column a task lacks is null there) and a second writes.
+        is the one ``pq.write_table`` of all rows at once would write): memory holds at most one
+        row group (about 250 MB for q-example's six columns), whatever the number of tasks.
+        One pass when every task has the first task's columns; otherwise a first pass finds
+        their common schema (as ``pa.concat_tables`` promotes them: a column a task lacks is
+        null there) and a second writes.
         """
         import pyarrow as pa
         import pyarrow.parquet as pq
