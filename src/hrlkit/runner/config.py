@@ -301,7 +301,8 @@ def config_differences(saved: dict[str, Any], given: dict[str, Any], prefix: str
 
 
 MAX_TASKS = 10_000
-"""A run of more tasks (two files each in ``tasks/``) is refused unless asked for (``--yes``)."""
+"""A run of more tasks is refused unless asked for (``--yes``): a slip in ``--seeds`` should not
+start a run of hours."""
 
 
 def check_backend(backend: str, address: str | None) -> None:
