@@ -76,3 +76,11 @@ def forget_task(run_dir: Path, task_id: str) -> None:
     """Delete one task's row from a run's store, as if the run was killed before saving it."""
     with contextlib.closing(sqlite3.connect(run_dir / "tasks.sqlite")) as db, db:
         db.execute("DELETE FROM results WHERE task_id = ?", (task_id,))
+
+
+def task_row(run_dir: Path, task_id: str) -> tuple[Any, ...]:
+    """One task's row of a run's store, as stored (record, its SHA-256, metrics)."""
+    with contextlib.closing(sqlite3.connect(run_dir / "tasks.sqlite")) as db:
+        return db.execute(
+            "SELECT record, record_sha256, metrics FROM results WHERE task_id = ?", (task_id,)
+        ).fetchone()

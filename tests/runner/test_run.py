@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from runner_helpers import edit_task, forget_task, saved_tasks, without_timing
+from runner_helpers import forget_task, saved_tasks, task_row, without_timing
 
 from hrlkit.errors import CheckpointError, ConfigError
 from hrlkit.runner.progress import PlainProgress
@@ -112,14 +112,11 @@ def test_resume_loads_saved_results_and_reruns_only_missing(toy: str, tmp_path: 
     for name in ("metrics.parquet", "summary.json"):
         (part / name).unlink()
     forget_task(part, "hier/default/seed1")
-    kept: dict = {}
-    edit_task(part, "flat/default/seed0", kept.update)
+    kept = task_row(part, "flat/default/seed0")
     outcome = run_experiment(toy, resume=part, workers=1)  # config taken from the run directory
     assert outcome.summary is not None
     assert outcome.summary["timing"]["run"]["tasks_run"] == 1
-    again: dict = {}
-    edit_task(part, "flat/default/seed0", again.update)
-    assert again == kept  # a saved task is read, never recomputed or rewritten
+    assert task_row(part, "flat/default/seed0") == kept  # read, never recomputed or rewritten
     assert (full / "metrics.parquet").read_bytes() == (part / "metrics.parquet").read_bytes()
     assert without_timing(full) == without_timing(part)
 
