@@ -11,7 +11,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-import hrlkit.envs  # noqa: F401  (registers hrlkit/StandUp-v0)
+import hrlkit.envs  # noqa: F401  (registers hrlkit/StandUp-v1)
 from hrlkit.envs.standup import StandUp
 
 SIM_SECONDS = 60.0
@@ -32,7 +32,7 @@ def raw() -> float:
 
 
 def gym_step(make: bool) -> float:
-    env = gym.make("hrlkit/StandUp-v0") if make else StandUp()
+    env = gym.make("hrlkit/StandUp-v1") if make else StandUp()
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
     steps = 0

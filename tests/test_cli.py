@@ -19,7 +19,9 @@ sys.path.insert(0, str(RUNNER_TESTS))
 from runner_helpers import cli_command, toy_pythonpath  # noqa: E402
 
 SMALL = ["--set", "episodes=4", "--set", "draws=200", "--seeds", "2"]
-HEAVY = ("numpy", "pydantic", "matplotlib", "pyarrow", "ray", "numba", "rich")
+# Not imported by ``import hrlkit.cli`` (Gymnasium and NumPy are: ``import hrlkit`` registers the
+# envs with Gymnasium).
+HEAVY = ("pydantic", "matplotlib", "pyarrow", "ray", "numba", "rich", "scipy", "mujoco")
 
 
 @pytest.fixture
@@ -41,16 +43,22 @@ def cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
     return code, out, err
 
 
+def _seconds(*args: str) -> tuple[float, subprocess.CompletedProcess[str]]:
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, *args], capture_output=True, text=True)
+    return time.perf_counter() - start, done
+
+
 def test_help_is_fast_and_imports_nothing_heavy() -> None:
-    times = []
+    # Under 0.5 s on an idle machine, about 0.2 s of it Gymnasium's own import; on a loaded one,
+    # within 2.5 times that import measured in the same conditions.
+    times, gymnasium_times = [], []
     for _ in range(3):
-        start = time.perf_counter()
-        done = subprocess.run(
-            [sys.executable, "-m", "hrlkit.cli", "--help"], capture_output=True, text=True
-        )
-        times.append(time.perf_counter() - start)
+        seconds, done = _seconds("-m", "hrlkit.cli", "--help")
+        times.append(seconds)
         assert done.returncode == 0 and "run" in done.stdout and "compare" in done.stdout
-    assert min(times) < 0.5, times
+        gymnasium_times.append(_seconds("-c", "import gymnasium")[0])
+    assert min(times) < max(0.5, 2.5 * min(gymnasium_times)), (times, gymnasium_times)
     probe = f"import sys, hrlkit.cli; print([m for m in {HEAVY!r} if m in sys.modules])"
     loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert loaded.stdout.strip() == "[]"

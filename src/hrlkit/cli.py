@@ -1,12 +1,12 @@
 """The ``hrlkit`` command line.
 
-Importing this module imports only Typer: NumPy, pydantic, matplotlib, pyarrow and Ray are
-imported inside the commands, so that ``hrlkit --help`` answers at once.
+Importing this module imports only Typer (and, through ``import hrlkit``, Gymnasium and NumPy for
+the env registration): pydantic, matplotlib, pyarrow, Numba and Ray are imported inside the
+commands, so that ``hrlkit --help`` answers at once. ``import hrlkit`` sets the BLAS threads.
 """
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 import warnings
@@ -17,12 +17,6 @@ import typer
 
 from hrlkit import __version__
 from hrlkit.errors import ConfigError, HrlkitError, HrlkitWarning
-
-# One task per core is the runner's parallelism; BLAS threads inside each process would only
-# oversubscribe the cores (a 276 × 276 solve: 8 ms instead of 0.7 ms on 2 cores) and make the
-# last digits of results depend on the thread count. Nothing above loads NumPy; yours win.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
 
 app = typer.Typer(
     name="hrlkit",

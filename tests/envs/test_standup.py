@@ -129,7 +129,7 @@ def test_standing_flat_footed_touches_the_floor_with_the_foot_only() -> None:
 
 
 def test_check_env_and_registration() -> None:
-    env = gym.make("hrlkit/StandUp-v0", reset_noise_scale=0.02)
+    env = gym.make("hrlkit/StandUp-v1", reset_noise_scale=0.02)
     check_env(env.unwrapped, skip_render_check=True)
     assert env.spec.max_episode_steps == 300
     hrlkit.envs.register_envs()  # idempotent

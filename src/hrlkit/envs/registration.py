@@ -1,5 +1,8 @@
 """Registration of hrlkit's environments with Gymnasium (entry points are strings: importing this
-module imports no env and no simulator)."""
+module imports no env and no simulator). ``import hrlkit`` calls :func:`register_envs`.
+
+Only each env's latest version is registered: Gymnasium answers an older one (e.g.
+``hrlkit/StandUp-v0``) with ``DeprecatedEnv: ... Please use `hrlkit/StandUp-v1` instead``."""
 
 from __future__ import annotations
 
@@ -9,7 +12,7 @@ import gymnasium
 ENVS: dict[str, tuple[str, int | None]] = {
     "hrlkit/QExample-v0": ("hrlkit.envs.q_example:QExampleEnv", 100),
     "hrlkit/Animat-v0": ("hrlkit.envs.animat:AnimatWorld", 300),
-    "hrlkit/StandUp-v0": ("hrlkit.envs.standup:StandUp", 300),
+    "hrlkit/StandUp-v1": ("hrlkit.envs.standup:StandUp", 300),
     "hrlkit/DietterichTaxi-v0": ("hrlkit.envs.dietterich_taxi:DietterichTaxiEnv", None),
     "hrlkit/FourRooms-v0": ("hrlkit.envs.four_rooms:FourRoomsEnv", None),
     "hrlkit/ObstacleMaze-v0": ("hrlkit.envs.obstacle_maze:ObstacleMazeEnv", None),

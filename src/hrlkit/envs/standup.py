@@ -137,7 +137,7 @@ class StandUp(gym.Env[np.ndarray, np.ndarray]):
     counts as standing at 2.1 s).
 
     ## Arguments
-    ``gymnasium.make("hrlkit/StandUp-v0", hip_torque_limit=6.0, knee_torque_limit=8.0,
+    ``gymnasium.make("hrlkit/StandUp-v1", hip_torque_limit=6.0, knee_torque_limit=8.0,
     frame_skip=10, reset_noise_scale=0.0, success_reward=1.0, fall_reward=-1.5)``.
 
     ## References
@@ -146,10 +146,10 @@ class StandUp(gym.Env[np.ndarray, np.ndarray]):
     Schlötzer (2008), section 4.
 
     ## Version history
+    * v1: 22 cm foot and the shank's capsule above the foot (see Description); results from
+      v0 are not comparable.
     * v0: first version (trunk contact before lifting no longer counts as a fall, as the
-      seeds README specifies). Revised in place (the issue fixes the id): 22 cm foot and the
-      shank's capsule above the foot (see Description); results from before are not
-      comparable.
+      seeds README specifies).
     """
 
     metadata = {"render_modes": [], "render_fps": 100}  # noqa: RUF012 (Gymnasium's API)

@@ -23,7 +23,7 @@ REGISTRY: dict[str, tuple[str, str]] = {
     ),
     "standup": (
         "hrlkit.experiments.standup:EXPERIMENT",
-        "Morimoto & Doya 2001: hierarchical vs flat learning of the stand-up robot (StandUp-v0)",
+        "Morimoto & Doya 2001: hierarchical vs flat learning of the stand-up robot (StandUp-v1)",
     ),
     "taxi-maxq": (
         "hrlkit.experiments.taxi_maxq:EXPERIMENT",

@@ -1,5 +1,5 @@
 <!--
-  hrlkit/StandUp-v0: a planar three-link, two-joint robot after Morimoto & Doya (2001).
+  hrlkit/StandUp-v1: a planar three-link, two-joint robot after Morimoto & Doya (2001).
   Morimoto & Doya's physical parameters are not public. These are the links, masses, joints and
   torque limits of the feasibility study in the project's seeds README, with two changes (v1):
   * the foot is longer: heel -0.06 m, toe +0.16 m from the ankle (seeds: -0.04, +0.08). With the
