@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from hrlkit.envs.grid import Grid
-from hrlkit.envs.tabular import TableEnv
+from hrlkit.envs.tabular import TableEnv, check_render_mode
 from hrlkit.errors import ConfigError
 
 
@@ -95,7 +95,8 @@ class ParrMazeEnv(TableEnv):
 
     ## Arguments
     ``move_probability`` in [0, 1] (0.8): the rest splits evenly between the two sides;
-    ``start`` and ``goal``: free (row, col) cells.
+    ``start`` and ``goal``: free (row, col) cells; ``render_mode`` ``"ansi"`` or ``"rgb_array"``
+    (the map with the start ``S``, the goal ``G`` and the agent ``@``).
 
     ## References
     R. Parr, S. Russell, "Reinforcement learning with hierarchies of machines", NIPS 10 (1998)
@@ -115,7 +116,9 @@ class ParrMazeEnv(TableEnv):
         move_probability: float = 0.8,
         start: tuple[int, int] = START,
         goal: tuple[int, int] = GOAL,
+        render_mode: str | None = None,
     ) -> None:
+        self.render_mode = check_render_mode(self, render_mode)
         if not 0.0 <= move_probability <= 1.0:
             raise ConfigError(f"move_probability={move_probability} is outside [0, 1]")
         self.start = GRID.resolve(start, "start")
@@ -130,6 +133,11 @@ class ParrMazeEnv(TableEnv):
         self.P = {s: {a: self._outcomes(s, a) for a in range(4)} for s in range(n)}
         self.initial_state_distrib = np.eye(n)[GRID.index[self.start]]
         self._state = 0
+
+    def text(self) -> str:
+        """The maze with the start ``S``, the goal ``G`` and the agent ``@``."""
+        marks = {GRID.index[self.start]: "S", self.goal_state: "G"}
+        return GRID.draw({**marks, self._state: "@"})
 
     def _outcomes(self, s: int, a: int) -> list[tuple[float, int, float, bool]]:
         targets = slip_outcomes(s, a, self.move_probability)
