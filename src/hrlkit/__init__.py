@@ -36,7 +36,7 @@ _EXPORTS: dict[str, str] = {
     "PengQLambda": "hrlkit.agents.flat",
     "WatkinsQLambda": "hrlkit.agents.flat",
     "SMDPQLearning": "hrlkit.agents.smdp",
-    "Option": "hrlkit.agents.smdp",
+    "Option": "hrlkit.agents.options",
     "IntraOptionQLearning": "hrlkit.agents.options",
     "option_models": "hrlkit.agents.options",
     "smdp_value_iteration": "hrlkit.agents.options",

@@ -36,7 +36,8 @@ from hrlkit.agents.options import (
 )
 from hrlkit.agents.options.interruption import switching_values
 from hrlkit.agents.options.model_learning import learn_option_models, model_errors
-from hrlkit.agents.smdp import Option, SMDPQLearning
+from hrlkit.agents.options.option import Option
+from hrlkit.agents.smdp import SMDPQLearning
 from hrlkit.core.exploration import EpsilonGreedy
 from hrlkit.core.model import TabularModel, policy_value, value_iteration
 from hrlkit.core.schedules import Schedule

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hrlkit.agents.smdp import Option
+from hrlkit.agents.options.option import Option
 from hrlkit.core.model import TabularModel, check_discount
 from hrlkit.errors import ConfigError
 

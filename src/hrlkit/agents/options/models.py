@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hrlkit.agents.smdp import Option
+from hrlkit.agents.options.option import Option
 from hrlkit.core.model import TabularModel, check_discount, solve_exact
 from hrlkit.errors import ConfigError, HrlkitWarning, ModelError
 

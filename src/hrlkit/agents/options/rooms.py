@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from hrlkit.agents.options.models import subgoal_option
-from hrlkit.agents.smdp import Option
+from hrlkit.agents.options.option import Option
 from hrlkit.envs.four_rooms import HALLWAYS, ROOMS, FourRoomsEnv, room_states, state_of
 
 
