@@ -12,8 +12,8 @@ import numba as nb
 import numpy as np
 import pytest
 
-from hrlkit.core.drivers import HOT_LOOP
 from hrlkit.core.execution import CallStack, engine
+from hrlkit.core.kernels import HOT_LOOP
 from hrlkit.core.model import TabularModel
 from hrlkit.errors import ConfigError
 

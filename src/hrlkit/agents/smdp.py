@@ -10,9 +10,10 @@ import numpy as np
 from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.options.option import Option
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value, learning_rate
+from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import Engine, engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, select_action
+from hrlkit.core.kernels import HOT_LOOP, counter_value, learning_rate
 from hrlkit.core.model import TabularModel, check_discount, reachable_states
 from hrlkit.core.schedules import Schedule
 from hrlkit.core.updates import intra_option_q_update, q_update

@@ -23,8 +23,9 @@ import numpy as np
 
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
 from hrlkit.core.exploration import select_action, select_any_action
+from hrlkit.core.kernels import HOT_LOOP, counter_value, sample_index_with
 from hrlkit.core.rng import draw, is_inlinable
-from hrlkit.core.schedules import PER_EPISODE, PER_VISIT, schedule_value
+from hrlkit.core.schedules import schedule_value
 from hrlkit.core.updates import (
     Traces,
     peng_q_lambda_update,
@@ -35,14 +36,6 @@ from hrlkit.core.updates import (
 from hrlkit.errors import ModelError, SpaceError
 
 Q_LEARNING, PENG, WATKINS = 0, 1, 2
-
-#: njit options of a hot loop that allocates nothing (every array comes from the caller and
-#: none is returned): no reference counting. Numba otherwise increments and decrements an
-#: atomic count on each array (and on the Generator) passed to an inlined helper, and its
-#: pruning of those pairs fails on branchy code such as select_action; that cost 60% of the
-#: time of the flat driver. ``_nrt`` is numba's switch for its runtime; a function compiled
-#: with it off fails to compile if it allocates, so the option cannot silently leak memory.
-HOT_LOOP = {"cache": True, "_nrt": False}
 
 
 @dataclass
@@ -74,30 +67,6 @@ class LearnerSpec:
 
 
 @nb.njit(cache=True, inline="always")
-def sample_index(cdf: np.ndarray, n: int, rng: np.random.Generator) -> int:
-    """An index drawn from the first n entries of a cumulative distribution.
-
-    The first k < n − 1 with u < cdf[k] (else n − 1) for one uniform u, by binary search.
-    (One loop and one return: see :func:`~hrlkit.core.exploration.select_action` on why.)
-    """
-    return sample_index_with(cdf, n, rng, False)
-
-
-@nb.njit(cache=True, inline="always")
-def sample_index_with(cdf: np.ndarray, n: int, rng: np.random.Generator, pcg64: bool) -> int:
-    """:func:`sample_index` with the draw of :func:`~hrlkit.core.rng.draw`."""
-    u = draw(rng, pcg64)
-    lo, hi = 0, n - 1  # the answer is in [lo, hi]
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if u < cdf[mid]:
-            hi = mid
-        else:
-            lo = mid + 1
-    return lo
-
-
-@nb.njit(cache=True, inline="always")
 def apply_update(
     algorithm, Q, tr, x, u, r, discount, x_next, alpha, gamma_lambda, replacing, cutoff
 ):
@@ -110,29 +79,6 @@ def apply_update(
         )
     return watkins_q_lambda_update(
         Q, tr, x, u, r, discount, x_next, alpha, gamma_lambda, replacing, cutoff
-    )
-
-
-@nb.njit(cache=True, inline="always")
-def counter_value(counter, visits, episode, t):
-    """The value of a schedule's counter: visits of the pair, episodes, or steps so far."""
-    if counter == PER_VISIT:
-        return float(visits - 1)
-    if counter == PER_EPISODE:
-        return float(episode)
-    return float(t)
-
-
-@nb.njit(cache=True, inline="always")
-def learning_rate(alpha_p, visits, x, u, stack):
-    """α for an update of (x, u) by a learner on the engine (``stack``'s clock), counting this
-    update in ``visits`` when α is per visit. Per step, n is the index of the step just taken
-    (the engine has already counted it), as in the flat drivers."""
-    counter = int(alpha_p[4])
-    if counter == PER_VISIT:
-        visits[x, u] += 1
-    return schedule_value(
-        alpha_p, counter_value(counter, visits[x, u], stack.clock[1], stack.clock[0] - 1)
     )
 
 

@@ -78,7 +78,8 @@ import numba as nb
 import numpy as np
 
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, sample_index_with
+from hrlkit.core.drivers import LearnResult
+from hrlkit.core.kernels import HOT_LOOP, sample_index_with
 from hrlkit.core.rng import draw, is_inlinable
 from hrlkit.errors import ConfigError
 

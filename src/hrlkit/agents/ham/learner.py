@@ -39,9 +39,10 @@ import numpy as np
 from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.ham.machine import ACT, CHOOSE, HAM, STOP, CompiledHAM
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value, learning_rate
+from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import Engine, engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, select_action
+from hrlkit.core.kernels import HOT_LOOP, counter_value, learning_rate
 from hrlkit.core.model import TabularModel, check_discount
 from hrlkit.core.schedules import Schedule
 from hrlkit.core.updates import q_update

@@ -40,7 +40,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.stats import chi2
 
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import sample_index
+from hrlkit.core.kernels import sample_index
 from hrlkit.core.model import TabularModel
 from hrlkit.errors import ConfigError, ModelError, SpaceError
 

@@ -47,9 +47,10 @@ import numpy as np
 from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.hexq.discovery import Hierarchy
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value
+from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import EPISODE_TERMINATED, CallStack, engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_action
+from hrlkit.core.kernels import HOT_LOOP, counter_value
 from hrlkit.core.model import TabularModel, check_discount
 from hrlkit.core.schedules import Schedule, schedule_value
 from hrlkit.errors import ConfigError

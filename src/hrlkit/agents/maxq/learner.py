@@ -39,9 +39,10 @@ import numpy as np
 from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.maxq.graph import CompiledGraph, TaskGraph
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value
+from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import engine
 from hrlkit.core.exploration import Boltzmann, Exploration, select_action_with
+from hrlkit.core.kernels import HOT_LOOP, counter_value
 from hrlkit.core.model import TabularModel, check_discount
 from hrlkit.core.schedules import Schedule, as_schedule, schedule_value, schedule_value_cached
 from hrlkit.errors import ConfigError

@@ -51,8 +51,8 @@ from hrlkit.agents.nql.state import (
     TRIAL,
 )
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP
 from hrlkit.core.execution import frame_steps, on_stack
+from hrlkit.core.kernels import HOT_LOOP
 
 
 @nb.njit(**HOT_LOOP)

@@ -15,9 +15,9 @@ import numpy as np
 
 from hrlkit.agents.smdp import SMDPQLearning, _choose, _terminates
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, learning_rate
 from hrlkit.core.execution import Engine, engine
 from hrlkit.core.exploration import Exploration
+from hrlkit.core.kernels import HOT_LOOP, learning_rate
 from hrlkit.core.schedules import Schedule
 from hrlkit.core.updates import intra_option_q_update, q_update
 from hrlkit.errors import ConfigError
