@@ -12,6 +12,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from hrlkit.core.checks import check_alpha, check_exploration
 from hrlkit.core.drivers import (
     PENG,
     Q_LEARNING,
@@ -24,35 +25,10 @@ from hrlkit.core.drivers import (
 )
 from hrlkit.core.exploration import EpsilonGreedy, Exploration
 from hrlkit.core.model import TabularModel, check_discount
-from hrlkit.core.schedules import Schedule, as_schedule
+from hrlkit.core.schedules import Schedule
 from hrlkit.errors import ConfigError
 
 TRACE_KINDS = ("accumulating", "replacing")
-
-
-def check_alpha(alpha: float | Schedule) -> Schedule:
-    """A learning rate: a number in (0, 1] or a Schedule starting in (0, 1]."""
-    schedule = as_schedule(alpha, "alpha")
-    if not 0.0 < schedule.start <= 1.0:
-        raise ConfigError(
-            f"alpha={schedule.start} is outside (0, 1]; choose a learning rate "
-            "greater than 0 and at most 1"
-        )
-    return schedule
-
-
-def check_exploration(exploration: Exploration) -> Exploration:
-    if not isinstance(exploration, Exploration):
-        raise ConfigError(
-            f"exploration={exploration!r} is not an exploration object; use "
-            "hrlkit.EpsilonGreedy, hrlkit.Boltzmann or hrlkit.Greedy"
-        )
-    if exploration.schedule.per == "visit":
-        raise ConfigError(
-            "exploration schedules count steps or episodes, not visits; "
-            "use per='step' or per='episode'"
-        )
-    return exploration
 
 
 class TabularLearner:

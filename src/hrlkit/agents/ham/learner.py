@@ -36,9 +36,9 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.ham.machine import ACT, CHOOSE, HAM, STOP, CompiledHAM
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
+from hrlkit.core.checks import check_alpha, check_exploration
 from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import Engine, engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, select_action

@@ -44,9 +44,9 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.hexq.discovery import Hierarchy
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
+from hrlkit.core.checks import check_alpha, check_exploration
 from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import EPISODE_TERMINATED, CallStack, engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_action

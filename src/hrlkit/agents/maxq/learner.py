@@ -36,9 +36,9 @@ from collections.abc import Mapping
 import numba as nb
 import numpy as np
 
-from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.maxq.graph import CompiledGraph, TaskGraph
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
+from hrlkit.core.checks import check_alpha, check_exploration
 from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import engine
 from hrlkit.core.exploration import Boltzmann, Exploration, select_action_with
