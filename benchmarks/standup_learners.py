@@ -16,7 +16,8 @@ import numpy as np
 
 from hrlkit.agents.subgoal.actor_critic import ActorCriticConfig
 from hrlkit.agents.subgoal.flat import FlatActorCritic
-from hrlkit.agents.subgoal.lower import LowerLevel, Servo
+from hrlkit.agents.subgoal.lower import LowerLevel
+from hrlkit.agents.subgoal.servo import Servo
 from hrlkit.agents.subgoal.upper import HierarchicalConfig, HierarchicalStandUp
 from hrlkit.envs.standup import StandUp
 

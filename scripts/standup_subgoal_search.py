@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from hrlkit.agents.subgoal.lower import Servo, passes_within, upper_state
+from hrlkit.agents.subgoal.lower import passes_within, upper_state
+from hrlkit.agents.subgoal.servo import Servo
 from hrlkit.agents.subgoal.upper import STEPS, X_LOW, Grid
 from hrlkit.envs.standup import StandUp, StandUpState
 from hrlkit.envs.standup_control import upright_score

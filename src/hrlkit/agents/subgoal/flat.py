@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hrlkit.agents.subgoal.actor_critic import ActorCriticConfig, ContinuousActorCritic
+from hrlkit.agents.subgoal.servo import Servo
 from hrlkit.approx.nrbf import NRBF
 from hrlkit.envs.standup import StandUp
-
-if TYPE_CHECKING:
-    from hrlkit.agents.subgoal.lower import Servo
 
 #: NRBF box over the paper's x = (θ0, θ1, θ2, θ̇0, θ̇1, θ̇2) (rad, rad/s): the angles' reachable
 #: range and the rates seen in successful-looking motions (larger rates use the edge units).
@@ -40,7 +37,7 @@ class FlatActorCritic:
 
     With a ``servo`` the actor learns a correction around a PD servo towards the standing
     posture (θ1, θ2) = (0, 0), the final goal: the same structural prior as a hierarchical lower
-    level with a servo (:class:`~hrlkit.agents.subgoal.lower.Servo`), so that the two compare
+    level with a servo (:class:`~hrlkit.agents.subgoal.servo.Servo`), so that the two compare
     fairly.
     """
 
