@@ -7,13 +7,8 @@ import pytest
 
 from hrlkit.agents.subgoal.actor_critic import ActorCriticConfig
 from hrlkit.agents.subgoal.flat import FlatActorCritic
-from hrlkit.agents.subgoal.lower import (
-    LowerLevel,
-    LowerRewards,
-    Servo,
-    Transition,
-    passes_within,
-)
+from hrlkit.agents.subgoal.lower import LowerLevel, LowerRewards, Transition, passes_within
+from hrlkit.agents.subgoal.servo import Servo
 from hrlkit.agents.subgoal.upper import (
     JOINT_STEPS,
     STEPS,
