@@ -37,7 +37,7 @@ _EXPORTS: dict[str, str] = {
     "WatkinsQLambda": "hrlkit.agents.flat",
     "SMDPQLearning": "hrlkit.agents.smdp",
     "Option": "hrlkit.agents.options",
-    "IntraOptionQLearning": "hrlkit.agents.options",
+    "IntraOptionQLearning": "hrlkit.agents.options.intra",
     "option_models": "hrlkit.agents.options",
     "smdp_value_iteration": "hrlkit.agents.options",
     "subgoal_option": "hrlkit.agents.options",

@@ -8,12 +8,12 @@ import pytest
 
 from hrlkit import ConfigError, EpsilonGreedy, Option, Schedule, SMDPQLearning, TabularModel
 from hrlkit.agents.options import (
-    IntraOptionQLearning,
     hallway_options,
     option_models,
     smdp_value_iteration,
     subgoal_option,
 )
+from hrlkit.agents.options.intra import IntraOptionQLearning
 from hrlkit.envs.four_rooms import HALLWAYS, FourRoomsEnv, cell_of, state_of
 
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))

@@ -28,13 +28,13 @@ import numpy as np
 from pydantic import Field
 
 from hrlkit.agents.options import (
-    IntraOptionQLearning,
     hallway_options,
     option_models,
     smdp_value_iteration,
     value_iteration_sweeps,
 )
 from hrlkit.agents.options.interruption import switching_values
+from hrlkit.agents.options.intra import IntraOptionQLearning
 from hrlkit.agents.options.model_learning import learn_option_models, model_errors
 from hrlkit.agents.options.option import Option
 from hrlkit.agents.smdp import SMDPQLearning
