@@ -1,10 +1,12 @@
 """hrlkit's modules import each other without cycles.
 
-The graph is built from the source with ``ast``: an edge A → B for every import of B that runs
-when A is imported (module level, ``if``/``try`` blocks included), and for the packages above B
-that A's own import has not already started. Left out, deliberately: imports under ``if
-TYPE_CHECKING:`` (never run) and imports inside functions, which are hrlkit's lazy imports (the
-CLI's commands, the public API in ``hrlkit/__init__``) and run only once every module is loaded.
+The graph is built from the source with ``ast``: an edge A → B for every ``import`` statement
+in A that names B, wherever it stands (module level, under ``if TYPE_CHECKING:``, inside a
+function), and for the packages above B that importing A has not already started (importing
+``a.b.c`` runs ``a/b/__init__.py``). A type-only or function-local import still makes the two
+modules depend on each other, so it counts: two modules that need each other belong in one, or
+share a third. Only ``importlib`` calls are left out (``hrlkit/__init__``'s lazy public API,
+which imports the library on demand).
 """
 
 from __future__ import annotations
@@ -22,33 +24,21 @@ def module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _is_type_checking(test: ast.expr) -> bool:
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
-    )
-
-
-def _import_time_nodes(body: list[ast.stmt]) -> list[ast.Import | ast.ImportFrom]:
-    """The import statements of ``body`` that run when the module runs."""
-    found: list[ast.Import | ast.ImportFrom] = []
-    for node in body:
-        if isinstance(node, ast.Import | ast.ImportFrom):
-            found.append(node)
-        elif isinstance(node, ast.If):
-            if not _is_type_checking(node.test):
-                found += _import_time_nodes(node.body)
-            found += _import_time_nodes(node.orelse)
-        elif isinstance(node, ast.Try):
-            for block in (node.body, *(h.body for h in node.handlers), node.orelse):
-                found += _import_time_nodes(block)
-        elif isinstance(node, ast.With):
-            found += _import_time_nodes(node.body)
-    return found
-
-
 def _ancestors(name: str) -> list[str]:
     parts = name.split(".")
     return [".".join(parts[:i]) for i in range(1, len(parts))]
+
+
+def _imported(node: ast.Import | ast.ImportFrom, package: str) -> list[str]:
+    """The dotted names an import statement in ``package`` may import (a from-import's names
+    may be submodules)."""
+    if isinstance(node, ast.Import):
+        return [alias.name for alias in node.names]
+    base = node.module or ""
+    if node.level:
+        parts = package.split(".")
+        base = ".".join([*parts[: len(parts) - node.level + 1], *([base] if base else [])])
+    return [base, *(f"{base}.{alias.name}" for alias in node.names)]
 
 
 def import_graph() -> nx.DiGraph:
@@ -57,22 +47,14 @@ def import_graph() -> nx.DiGraph:
     graph.add_nodes_from(files)
     for name, path in files.items():
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-        targets: list[str] = []
-        for node in _import_time_nodes(ast.parse(path.read_text(), str(path)).body):
-            if isinstance(node, ast.Import):
-                targets += [alias.name for alias in node.names]
-                continue
-            base = node.module or ""
-            if node.level:
-                base = ".".join([*package.split(".")[: len(package.split(".")) - node.level + 1]])
-                base = f"{base}.{node.module}" if node.module else base
-            targets.append(base)
-            targets += [f"{base}.{alias.name}" for alias in node.names]  # submodules
         started = {name, *_ancestors(name)}
-        for target in targets:
-            for module in [*_ancestors(target), target]:
-                if module in files and module not in started:
-                    graph.add_edge(name, module)
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if not isinstance(node, ast.Import | ast.ImportFrom):
+                continue
+            for target in _imported(node, package):
+                for module in [*_ancestors(target), target]:
+                    if module in files and module not in started:
+                        graph.add_edge(name, module)
     return graph
 
 
@@ -81,8 +63,8 @@ def test_the_graph_sees_imports_of_each_kind() -> None:
     assert graph.has_edge("hrlkit.agents.smdp", "hrlkit.agents.options.option")  # from-import
     assert graph.has_edge("hrlkit.agents.smdp", "hrlkit.agents.options")  # its package runs
     assert graph.has_edge("hrlkit", "hrlkit.envs.registration")
-    # the CLI's commands import lazily, inside functions: no edge
-    assert not graph.has_edge("hrlkit.cli", "hrlkit.runner.run")
+    assert graph.has_edge("hrlkit.cli", "hrlkit.runner.run")  # inside a command
+    assert not graph.has_edge("hrlkit", "hrlkit.agents.flat")  # importlib: the lazy API
 
 
 def test_hrlkit_has_no_import_cycles() -> None:

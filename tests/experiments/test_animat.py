@@ -69,7 +69,7 @@ def test_a_map_of_ones_own_is_drawn_without_the_papers_schedule(tmp_path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hrlkit.experiments.animat_figures import _events
+    from hrlkit.plots.animat import _events
 
     mine = tmp_path / "map.txt"
     mine.write_text("S...A\n.....\n")
@@ -86,7 +86,7 @@ def test_structure_graph_layers_do_not_overlap():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hrlkit.experiments.animat_figures import _draw_structure
+    from hrlkit.plots.animat import _draw_structure
 
     feats = [{"behaviour": f"Q{5 + i}", "role": r, "criterion": c} for i, (r, c) in
              enumerate([("A", "gradient"), ("B", "gradient")] + [(f"({i},0)", "occurrence")

@@ -493,14 +493,14 @@ class AnimatExperiment(Experiment):
         return out
 
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
-        from hrlkit.experiments import animat_figures
+        from hrlkit.plots import animat as plots
 
-        return animat_figures.draw(_cfg(config), Path(run_dir))
+        return plots.draw(_cfg(config), Path(run_dir))
 
     def console(self, summary: dict[str, Any]) -> str:
-        from hrlkit.experiments import animat_figures
+        from hrlkit.plots import animat as plots
 
-        return animat_figures.report(summary)
+        return plots.report(summary)
 
 
 def _cfg(config: ExperimentConfig) -> AnimatConfig:
