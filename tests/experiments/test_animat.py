@@ -80,6 +80,13 @@ def test_a_map_of_ones_own_is_drawn_without_the_papers_schedule(tmp_path):
         plt.close(fig)
 
 
+def test_the_figures_colour_every_role():
+    from hrlkit.experiments.animat import ROLES
+    from hrlkit.plots.animat import ROLE_COLOURS
+
+    assert tuple(ROLE_COLOURS) == ROLES
+
+
 def test_structure_graph_layers_do_not_overlap():
     import matplotlib
 

@@ -53,6 +53,8 @@ class Event:
     walls: str | None = None
 
 
+#: the paper's door in the first barrier: its entrance and exit cells (D0, D1)
+PAPER_DOOR = ((5, 3), (6, 3))
 PAPER_EVENTS = (Event(150, activate="C"), Event(200, walls=PAPER_SECOND_BARRIER))
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from pathlib import Path
 from typing import Any, Literal, Self
 
@@ -26,7 +25,7 @@ from pydantic import Field, model_validator
 
 from hrlkit.agents.nql import NestedQ, Trial
 from hrlkit.agents.nql.state import GRADIENT
-from hrlkit.envs.animat import PAPER_SECOND_BARRIER, AnimatWorld, Event
+from hrlkit.envs.animat import PAPER_DOOR, PAPER_SECOND_BARRIER, AnimatWorld, Event
 from hrlkit.errors import ConfigError
 from hrlkit.experiments.base import (
     INPUT_FILE,
@@ -41,7 +40,6 @@ from hrlkit.runner.safeio import write_text
 from hrlkit.stats import km_median, mean_ci95
 
 SYSTEMS = ("hierarchical", "flat", "hierarchical_improved", "flat_improved")
-DOOR = ((5, 3), (6, 3))  # the paper's door entrance and exit
 N_PRIMITIVES = 5
 ROLES = ("A", "B", "C", "door_in", "door_out")
 
@@ -217,9 +215,9 @@ class _Recorder:
         if cell in self._goal_cells:
             return self._goal_cells[cell]
         xy = self.env.decode(cell)
-        if xy == DOOR[0]:
+        if xy == PAPER_DOOR[0]:
             return "door_in"
-        return "door_out" if xy == DOOR[1] else f"({xy[0]},{xy[1]})"
+        return "door_out" if xy == PAPER_DOOR[1] else f"({xy[0]},{xy[1]})"
 
     def __call__(self, tr: Trial, agent: NestedQ) -> None:
         st, env, cfg = agent.state, self.env, self.config
@@ -495,7 +493,9 @@ class AnimatExperiment(Experiment):
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
         from hrlkit.plots import animat as plots
 
-        return plots.draw(_cfg(config), Path(run_dir))
+        run_dir = Path(run_dir)
+        table = write_features_csv(plots.read_summary(run_dir), run_dir / "features.csv")
+        return [table, *plots.draw(_cfg(config), run_dir)]
 
     def console(self, summary: dict[str, Any]) -> str:
         from hrlkit.plots import animat as plots
@@ -526,7 +526,7 @@ def _emergence(
             f
             for f in feats
             if f["criterion"] == "occurrence"
-            and min(abs(f["x"] - dx) + abs(f["y"] - dy) for dx, dy in DOOR) <= 1
+            and min(abs(f["x"] - dx) + abs(f["y"] - dy) for dx, dy in PAPER_DOOR) <= 1
         ]
         hits["door"] += bool(near)
         hits["door_both"] += {"door_in", "door_out"} <= roles
@@ -735,10 +735,6 @@ def write_features_csv(summary: dict[str, Any], path: Path) -> Path:
                 )
         write_text(path, fh.getvalue(), root=path.parent)
     return path
-
-
-def read_summary(run_dir: Path) -> dict[str, Any]:
-    return json.loads((Path(run_dir) / "summary.json").read_text())
 
 
 EXPERIMENT = AnimatExperiment()

@@ -3,20 +3,36 @@
 
 from __future__ import annotations
 
+import json
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from hrlkit.experiments.animat import (
-    DOOR,
-    ROLES,
-    AnimatConfig,
-    read_summary,
-    write_features_csv,
-)
+from hrlkit.envs.animat import PAPER_DOOR
 from hrlkit.runner.safeio import save_figure, write_text
+
+
+class FigureConfig(Protocol):
+    """What the figures read of an :class:`~hrlkit.experiments.animat.AnimatConfig`."""
+
+    map: str | None
+    trials: int
+    c_trial: int
+    barrier_trial: int
+    window: int
+    factor: float
+
+
+#: the behaviours' roles (:data:`hrlkit.experiments.animat.ROLES`) and the colour of each
+ROLE_COLOURS = {
+    "A": "tab:red",
+    "B": "tab:purple",
+    "C": "tab:green",
+    "door_in": "tab:brown",
+    "door_out": "tab:gray",
+}
 
 COLOURS = {
     "hierarchical": "tab:blue",
@@ -59,7 +75,7 @@ def _band(ax: Any, curves: list[np.ndarray], colour: str, label: str) -> None:
     ax.fill_between(t, lo, hi, color=colour, alpha=0.2, lw=0)
 
 
-def _events(ax: Any, cfg: AnimatConfig) -> None:
+def _events(ax: Any, cfg: FigureConfig) -> None:
     """The paper's schedule (goal C, the second barrier); a map of one's own has none."""
     if cfg.map is not None:
         return
@@ -68,8 +84,8 @@ def _events(ax: Any, cfg: AnimatConfig) -> None:
         ax.text(t + 2, ax.get_ylim()[1], text, va="top", fontsize=8, color="0.3")
 
 
-def draw(cfg: AnimatConfig, run_dir: Path) -> list[Path]:
-    """Every figure of the experiment, plus features.csv."""
+def draw(cfg: FigureConfig, run_dir: Path) -> list[Path]:
+    """Every figure of the experiment."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -81,7 +97,7 @@ def draw(cfg: AnimatConfig, run_dir: Path) -> list[Path]:
         k: np.asarray(v) for k, v in pq.read_table(run_dir / "metrics.parquet").to_pydict().items()
     }
     out = run_dir / "figures"
-    written = [write_features_csv(summary, run_dir / "features.csv")]
+    written: list[Path] = []
     systems = list(summary["systems"])
     groups = {
         s: [
@@ -96,15 +112,12 @@ def draw(cfg: AnimatConfig, run_dir: Path) -> list[Path]:
         # Fig. 8: per-behaviour performance (−steps per invocation) over time, by role
         fig, axes = plt.subplots(1, len(systems), figsize=(5 * len(systems), 3.6), sharey=True)
         axes = np.atleast_1d(axes)
-        role_colours = dict(
-            zip(ROLES, ("tab:red", "tab:purple", "tab:green", "tab:brown", "tab:gray"), strict=True)
-        )
         for ax, s in zip(axes, systems, strict=True):
-            for r in ROLES:
+            for r, colour in ROLE_COLOURS.items():
                 curves = [-_moving(g[f"steps_{r}"].astype(float), w) for g in groups[s]]
                 if np.all(np.isnan(curves)):
                     continue
-                _band(ax, curves, role_colours[r], r.replace("_", " "))
+                _band(ax, curves, colour, r.replace("_", " "))
             ax.set_title(s.replace("_", " "))
             ax.set_xlabel("trial")
             _events(ax, cfg)
@@ -192,7 +205,7 @@ def _grid(ax: Any, barrier: bool) -> None:
             ax.plot([1.5, 1.5], [y - 0.5, y + 0.5], color="k", lw=3)
     for name, (x, y) in {"A": (9, 0), "B": (7, 5), "C": (7, 0)}.items():
         ax.text(x, y, name, ha="center", va="center", fontsize=14, color="0.6", weight="bold")
-    for x, y in DOOR:
+    for x, y in PAPER_DOOR:
         ax.add_patch(
             __import__("matplotlib").patches.Rectangle(
                 (x - 0.5, y - 0.5), 1, 1, color="gold", alpha=0.3
@@ -406,3 +419,8 @@ def report(summary: dict[str, Any]) -> str:
 
 def _fmt(value: float | None) -> str:
     return "–" if value is None else f"{value:.2f}"
+
+
+def read_summary(run_dir: Path) -> dict[str, Any]:
+    """The run's ``summary.json``."""
+    return json.loads((Path(run_dir) / "summary.json").read_text())
