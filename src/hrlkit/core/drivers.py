@@ -7,7 +7,7 @@ runs out (recorded as truncated).
 
 The compiled driver is compiled per run configuration (:func:`flat_driver`): what is constant
 in a run is a compile-time constant of its copy, and every copy makes the same draws, so that
-results are bit-identical whichever copy runs (``scripts/flat_fingerprint.py``).
+results are bit-identical whichever copy runs (``benchmarks/flat_fingerprint.py``).
 """
 
 from __future__ import annotations

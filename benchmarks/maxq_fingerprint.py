@@ -2,7 +2,7 @@
 
 Runs each taxi-maxq MAXQ system (and MAXQ-0) for a fixed seed on the deterministic and fickle
 taxi and prints one SHA-256 per run over C, C̃, V and the per-episode returns and lengths.
-Compare the output before and after a change: ``python scripts/maxq_fingerprint.py > a.txt``.
+Compare the output before and after a change: ``python benchmarks/maxq_fingerprint.py > a.txt``.
 """
 
 from __future__ import annotations

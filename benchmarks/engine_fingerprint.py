@@ -3,8 +3,8 @@
 Runs SMDP Q-learning (over primitives only, and with an option), intra-option Q-learning,
 HAMQ, HEXQ and NestedQ for fixed seeds, on deterministic and stochastic models, and prints one
 SHA-256 per run over the learner's arrays and its per-episode results. MAXQ has its own script
-(``scripts/maxq_fingerprint.py``). Compare the output before and after a change:
-``python scripts/engine_fingerprint.py > a.txt``.
+(``benchmarks/maxq_fingerprint.py``). Compare the output before and after a change:
+``python benchmarks/engine_fingerprint.py > a.txt``.
 """
 
 from __future__ import annotations

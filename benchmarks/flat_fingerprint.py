@@ -5,7 +5,7 @@ Runs QLearning, PengQLambda and WatkinsQLambda under constant and scheduled α a
 (slippery FrozenLake, the fickle Dietterich taxi), for fixed seeds and including a continued
 run (``reset=False``) and the Python driver, and prints one SHA-256 per run over Q and the
 per-episode returns, lengths and terminations. Compare the output before and after a change:
-``python scripts/flat_fingerprint.py > a.txt``.
+``python benchmarks/flat_fingerprint.py > a.txt``.
 """
 
 from __future__ import annotations
