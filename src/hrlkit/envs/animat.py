@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -210,7 +211,7 @@ class AnimatWorld(gym.Env):
         render_mode: str | None = None,
     ) -> None:
         paper = map is None
-        self.map_text = PAPER_MAP if paper else map
+        self.map_text = PAPER_MAP if map is None else map
         self.grid = parse_map(self.map_text)
         goals = self.grid.goals
         self.initial_active = ("AB" if paper else "".join(goals)) if active is None else active
@@ -363,8 +364,8 @@ class AnimatWorld(gym.Env):
                     reward[s, a, k] = self.goal_reward if s2 in reward_cells else self.step_reward
                     terminated[s, a, k] = s2 in end_cells
         initial = np.zeros(n)
-        for s in self.grid.starts:
-            initial[self.encode(*s)] = 1.0 / len(self.grid.starts)
+        for start in self.grid.starts:
+            initial[self.encode(*start)] = 1.0 / len(self.grid.starts)
         return TabularModel(
             next_state,
             prob,
@@ -387,7 +388,9 @@ class AnimatWorld(gym.Env):
         return V
 
     # --- Gymnasium API -------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
         self.set_trial(self.trial + 1)
         self.target = (options or {}).get("target")
@@ -397,7 +400,7 @@ class AnimatWorld(gym.Env):
         self._x = self.encode(*start)
         return self._x, {"goal": "", "trial": self.trial}
 
-    def step(self, action):
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, Any]]:
         a = int(action)
         if self.np_random.random() < self.slip:
             a = int((a + 1 + self.np_random.integers(4)) % 5)  # one of the other four

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -40,7 +40,8 @@ def text_to_rgb(text: str) -> np.ndarray:
     image = np.full((len(lines) * CELL, width * CELL, 3), 245, dtype=np.uint8)
     for i, line in enumerate(lines):
         for j, ch in enumerate(line):
-            colour = COLOURS.get(ch, LANDMARK if ch.isalpha() else (150, 150, 150))
+            default = LANDMARK if ch.isalpha() else (150, 150, 150)
+            colour: tuple[int, ...] = COLOURS.get(ch, default)
             if ch.islower():  # an inactive goal, or a landmark drawn lightly
                 colour = tuple(int(0.5 * c + 0.5 * 245) for c in LANDMARK)
             image[i * CELL : (i + 1) * CELL, j * CELL : (j + 1) * CELL] = colour
@@ -55,7 +56,9 @@ class TableEnv(gym.Env[np.int64, np.int64]):
     itself; register it with ``max_episode_steps`` (Gymnasium's TimeLimit) and set the same
     ``max_episode_steps`` here for the model."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}  # noqa: RUF012 (Gymnasium)
+    observation_space: gym.spaces.Discrete
+    action_space: gym.spaces.Discrete
     render_mode: str | None = None
     #: the name a :meth:`model` carries, and its step limit (None: none)
     model_name: str = "table env"

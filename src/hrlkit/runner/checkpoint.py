@@ -65,7 +65,7 @@ class TaskCheckpoint:
             )
         others = {k: v for k, v in state.items() if k not in arrays}
         buffer = io.BytesIO()
-        np.savez(buffer, **arrays, **{_JSON_KEY: np.array(dumps_json(others))})
+        np.savez(buffer, allow_pickle=False, **arrays, **{_JSON_KEY: np.array(dumps_json(others))})
         payload = buffer.getvalue()
         digest = hashlib.sha256(payload).hexdigest()
         previous = self._read_sidecar(missing_ok=True, strict=False)

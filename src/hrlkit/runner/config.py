@@ -17,7 +17,7 @@ import types
 import typing
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
@@ -245,12 +245,15 @@ def _validation_message(
     )
 
 
+Model = TypeVar("Model", bound=BaseModel)
+
+
 def resolve_config(
-    config_cls: type[BaseModel],
+    config_cls: type[Model],
     config_file: Path | None = None,
     overrides: Iterable[str] = (),
     base: dict[str, Any] | None = None,
-) -> BaseModel:
+) -> Model:
     """The validated config: ``base`` (the defaults if None) ← TOML file ← ``key=value`` list."""
     data: dict[str, Any] = json.loads(json.dumps(base)) if base is not None else {}
     sources: dict[str, str] = {}

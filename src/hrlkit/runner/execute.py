@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import logging
 import multiprocessing
 import os
 import signal
@@ -242,13 +243,13 @@ def run_ray(
         try:
             if address:
                 _check_reachable(address)
-                ray.init(address=address, logging_level="WARNING")
+                ray.init(address=address, logging_level=logging.WARNING)
             else:
                 ray.init(
                     address="local",
                     num_cpus=workers,
                     include_dashboard=False,
-                    logging_level="WARNING",
+                    logging_level=logging.WARNING,
                 )
         except ConnectionError as exc:
             raise ConfigError(f"--address {address}: cannot reach a Ray cluster ({exc})") from None

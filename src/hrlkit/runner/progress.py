@@ -12,7 +12,10 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Protocol, TextIO
+from typing import TYPE_CHECKING, Protocol, TextIO
+
+if TYPE_CHECKING:
+    from rich.progress import TaskID
 
 PROGRESS_SUFFIX = ".progress.json"  # beside a task's checkpoint, see TaskCheckpoint.progress
 
@@ -119,9 +122,9 @@ class RichProgress:
             console=Console(stderr=True),
             transient=False,
         )
-        self._bar = None
+        self._bar: TaskID | None = None
         self.failed = 0
-        self._running: dict[str, object] = {}
+        self._running: dict[str, TaskID] = {}
         self._stop = threading.Event()
         self._watcher: threading.Thread | None = None
 

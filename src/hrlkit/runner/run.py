@@ -442,9 +442,10 @@ def _execute(
         seconds = 0.0
         if outcome.storage:  # the task could not checkpoint (disk full): the run stops
             raise StorageError(outcome.error or "")
-        if outcome.result is not None:
+        result = outcome.result
+        if result is not None:
             try:
-                run.save_result(task, run_seed, digest, outcome.result)
+                run.save_result(task, run_seed, digest, result)
             except (ValueError, TypeError) as exc:  # an invalid result is the task's failure
                 import traceback
 
@@ -452,12 +453,12 @@ def _execute(
                     task, error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc()
                 )
             else:  # a StorageError (full disk) above stops the run: nothing is marked failed
-                seconds = outcome.result.timing.get("wall_seconds", 0.0)
+                seconds = result.timing.get("wall_seconds", 0.0)
                 if tensorboard:
                     from hrlkit.runner.tensorboard import write_task_events
 
                     make_dirs(run.tensorboard_dir, root=run.root)
-                    write_task_events(run.tensorboard_dir, task.task_id, outcome.result.metrics)
+                    write_task_events(run.tensorboard_dir, task.task_id, result.metrics)
                 TaskCheckpoint(
                     run.checkpoint_base(task.task_id), task.task_id, digest, run.root
                 ).remove()

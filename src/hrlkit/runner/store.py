@@ -167,7 +167,7 @@ class RunDir:
                 f"{self.config_path} is not an {RUN_FORMAT} run config (format {found!r}); "
                 + ("it was made by another hrlkit version" if found else keep)
             )
-        seed = saved.get("run_seed")
+        seed: Any = saved.get("run_seed")  # checked below
         problems = [
             *(["no 'experiment' name"] if not isinstance(saved.get("experiment"), str) else []),
             *(["no 'config' table"] if not isinstance(saved.get("config"), dict) else []),
@@ -256,7 +256,7 @@ class RunDir:
         if any(v.dtype == object for v in columns.values()):
             raise ValueError(f"task {task.task_id}: metrics columns must be numeric or text arrays")
         buffer = io.BytesIO()
-        np.savez(buffer, **columns)
+        np.savez(buffer, allow_pickle=False, **columns)
         payload = buffer.getvalue()
         record = {
             "format": TASK_FORMAT,
