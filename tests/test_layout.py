@@ -1,12 +1,12 @@
-"""hrlkit's modules import each other without cycles.
+"""The package's layout: no import cycles, every figure written through one atomic helper.
 
-The graph is built from the source with ``ast``: an edge A → B for every ``import`` statement
-in A that names B, wherever it stands (module level, under ``if TYPE_CHECKING:``, inside a
-function), and for the packages above B that importing A has not already started (importing
-``a.b.c`` runs ``a/b/__init__.py``). A type-only or function-local import still makes the two
-modules depend on each other, so it counts: two modules that need each other belong in one, or
-share a third. Only ``importlib`` calls are left out (``hrlkit/__init__``'s lazy public API,
-which imports the library on demand).
+Import cycles: the graph is built from the source with ``ast``: an edge A → B for every
+``import`` statement in A that names B, wherever it stands (module level, under ``if
+TYPE_CHECKING:``, inside a function), and for the packages above B that importing A has not
+already started (importing ``a.b.c`` runs ``a/b/__init__.py``). A type-only or function-local
+import still makes the two modules depend on each other, so it counts: two modules that need
+each other belong in one, or share a third. Only ``importlib`` calls are left out
+(``hrlkit/__init__``'s lazy public API, which imports the library on demand).
 """
 
 from __future__ import annotations
@@ -70,3 +70,15 @@ def test_the_graph_sees_imports_of_each_kind() -> None:
 def test_hrlkit_has_no_import_cycles() -> None:
     cycles = list(nx.simple_cycles(import_graph()))
     assert cycles == [], "import cycles: " + "; ".join(" -> ".join(c + c[:1]) for c in cycles)
+
+
+def test_every_figure_is_written_through_the_atomic_save_figure() -> None:
+    """``Figure.savefig`` only inside :func:`hrlkit.runner.safeio.save_figure` (temporary file,
+    then rename): a run killed while drawing leaves no half-written figure."""
+    callers = sorted(
+        module_name(path)
+        for path in (SRC / "hrlkit").rglob("*.py")
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, ast.Attribute) and node.attr == "savefig"
+    )
+    assert callers == ["hrlkit.runner.safeio"]
