@@ -24,7 +24,6 @@ of the constraint.
 from __future__ import annotations
 
 import functools
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -46,7 +45,6 @@ from hrlkit.experiments.base import (
     TaskResult,
     claim_lines,
 )
-from hrlkit.runner.safeio import save_figure
 
 SYSTEMS = ("flat", "hamq", "hamq-straight")
 LABELS = {
@@ -203,39 +201,10 @@ class HamMaze(Experiment):
         return summary
 
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
-        import matplotlib
+        from hrlkit.plots.ham import learning_curves
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        summary = json.loads((run_dir / "summary.json").read_text())
-        out = run_dir / "figures"
-        fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=150)
-        optimal = summary["optimal_start_value"]
-        for system, v in summary["systems"].items():
-            x, y, sd = np.array(v["steps"]), np.array(v["mean_value"]), np.array(v["sd_value"])
-            ax.plot(x, y, color=COLORS[system], lw=1.5, label=LABELS[system])
-            ax.fill_between(x, y - sd, y + sd, color=COLORS[system], alpha=0.12, lw=0)
-            ax.axhline(optimal[system], color=COLORS[system], ls=":", lw=1.0)
-        ax.set_xscale("log")
-        ax.set_xlabel("Primitive steps of experience")
-        ax.set_ylabel("Value of the start state, greedy policy")
-        ax.set_ylim(-1.0 / (1.0 - config.gamma) - 2, optimal["flat"] + 5)
-        ax.set_title(
-            f"Obstacle maze, mean ± sd of {config.seeds} runs (dotted: optimal V*, V*_H)",
-            fontsize=10,
-        )
-        ax.legend(frameon=False, fontsize=8, loc="upper left")
-        for side in ("top", "right"):
-            ax.spines[side].set_visible(False)
-        fig.tight_layout()
-        written = []
-        for ext in ("png", "svg"):
-            path = out / f"learning_curves.{ext}"
-            save_figure(fig, path, root=run_dir)
-            written.append(path)
-        plt.close(fig)
-        return written
+        title = f"Obstacle maze, mean ± sd of {config.seeds} runs (dotted: optimal V*, V*_H)"
+        return learning_curves(Path(run_dir), LABELS, COLORS, gamma=config.gamma, title=title)
 
     def console(self, summary: dict[str, Any]) -> str:
         optimal = summary["optimal_start_value"]

@@ -20,7 +20,6 @@ policy iteration over the HAM's choices on the joint states (V*_H), both with sp
 from __future__ import annotations
 
 import functools
-import json
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +42,6 @@ from hrlkit.core.schedules import Schedule
 from hrlkit.envs.parr_maze import ParrMazeEnv
 from hrlkit.experiments.base import Experiment, ExperimentConfig, Task, TaskResult
 from hrlkit.experiments.ham_maze import _first_within, _fmt, learning_curve
-from hrlkit.runner.safeio import make_dirs, save_figure
 
 SYSTEMS = ("flat", "hamq")
 LABELS = {"flat": "flat Q-learning", "hamq": "HAMQ-learning, Parr's HAM"}
@@ -219,39 +217,10 @@ class HamParr(Experiment):
         return summary
 
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
-        import matplotlib
+        from hrlkit.plots.ham import learning_curves
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        summary = json.loads((run_dir / "summary.json").read_text())
-        out = run_dir / "figures"
-        make_dirs(out, root=Path(run_dir))
-        fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=150)
-        optimal = summary["optimal_start_value"]
-        for system, v in summary["systems"].items():
-            x, y, sd = np.array(v["steps"]), np.array(v["mean_value"]), np.array(v["sd_value"])
-            ax.plot(x, y, color=COLORS[system], lw=1.5, label=LABELS[system])
-            ax.fill_between(x, y - sd, y + sd, color=COLORS[system], alpha=0.12, lw=0)
-            ax.axhline(optimal[system], color=COLORS[system], ls=":", lw=1.0)
-        ax.set_xscale("log")
-        ax.set_xlabel("Primitive steps of experience")
-        ax.set_ylabel("Value of the start state, greedy policy")
-        ax.set_ylim(-1.0 / (1.0 - config.gamma) - 2, optimal["flat"] + 5)
-        ax.set_title(
-            f"Parr's maze, mean ± sd of {config.seeds} runs (dotted: V*, V*_H)", fontsize=10
-        )
-        ax.legend(frameon=False, fontsize=8, loc="upper left")
-        for side in ("top", "right"):
-            ax.spines[side].set_visible(False)
-        fig.tight_layout()
-        written = []
-        for ext in ("png", "svg"):
-            path = out / f"learning_curves.{ext}"
-            save_figure(fig, path, root=Path(run_dir))
-            written.append(path)
-        plt.close(fig)
-        return written
+        title = f"Parr's maze, mean ± sd of {config.seeds} runs (dotted: V*, V*_H)"
+        return learning_curves(Path(run_dir), LABELS, COLORS, gamma=config.gamma, title=title)
 
     def console(self, summary: dict[str, Any]) -> str:
         optimal = summary["optimal_start_value"]
