@@ -25,7 +25,7 @@ from hrlkit.agents.subgoal.upper import (
 )
 from hrlkit.core.updates import Traces, peng_q_lambda_update, traces_clear
 from hrlkit.envs.standup import StandUp
-from hrlkit.errors import ConfigError
+from hrlkit.errors import CheckpointError, ConfigError
 from hrlkit.experiments.base import Task
 from hrlkit.experiments.standup import EXPERIMENT, StandUpConfig
 
@@ -463,3 +463,18 @@ def test_a_count_bonus_adds_kappa_over_root_n_to_each_sub_goal_transitions_rewar
     np.testing.assert_array_equal(again.counts, agent.counts)
     with pytest.raises(ConfigError):
         HierarchicalConfig(count_bonus=-0.1)
+
+
+def test_restore_continues_from_learned_and_refuses_an_older_checkpoint() -> None:
+    agent = HierarchicalStandUp(HierarchicalConfig(step=1.0))
+    env, rng = StandUp(), np.random.default_rng(3)
+    agent.trial(env, rng)
+    state = agent.learned()
+    again = HierarchicalStandUp(HierarchicalConfig(step=1.0))
+    again.restore(state, env.dt)
+    np.testing.assert_array_equal(again.Q, agent.Q)
+    np.testing.assert_array_equal(again.counts, agent.counts)
+    assert sorted(again.lower.modules) == sorted(agent.lower.modules)
+    old = {k: v for k, v in state.items() if k != "counts"}
+    with pytest.raises(CheckpointError, match=r"lacks counts.*delete the task's checkpoint"):
+        HierarchicalStandUp(HierarchicalConfig(step=1.0)).restore(old, env.dt)

@@ -43,7 +43,7 @@ from hrlkit.core.exploration import Boltzmann, select_action
 from hrlkit.core.schedules import Schedule
 from hrlkit.core.updates import Traces, peng_q_lambda_update, traces_clear
 from hrlkit.envs.standup import StandUp
-from hrlkit.errors import ConfigError
+from hrlkit.errors import CheckpointError, ConfigError
 
 #: The box of X = (θm, θ1, θ2) (rad) that the grid covers; X outside is put in the edge cell.
 X_LOW = (-1.4, -0.1, -0.1)
@@ -491,7 +491,14 @@ class HierarchicalStandUp:
         }
 
     def restore(self, state: dict[str, Any], dt: float) -> None:
-        """Continue from :meth:`learned` (``dt`` the env's control step, for new modules)."""
+        """Continue from :meth:`learned` (``dt`` the env's control step, for new modules);
+        CheckpointError for a state that lacks an entry (written by an older hrlkit)."""
+        missing = sorted(set(self.learned()) - set(state))
+        if missing:
+            raise CheckpointError(
+                f"the checkpoint lacks {', '.join(missing)} (written by an older hrlkit); "
+                "delete the task's checkpoint to rerun it from its start"
+            )
         self.Q[:] = state["Q"]
         self.counts[:] = state["counts"]
         self.n_trials = int(state["n_trials"])
