@@ -1,4 +1,4 @@
-"""The engine guide's example algorithm (docs/examples/subgoal_q.py) runs and learns."""
+"""The docs' examples run and learn, and the docs' links resolve."""
 
 from __future__ import annotations
 
@@ -7,10 +7,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import hrlkit
 from hrlkit.core.model import TabularModel
+from hrlkit.core.protocol import Agent
 from hrlkit.envs.four_rooms import HALLWAYS, FourRoomsEnv, state_of
+from hrlkit.errors import ConfigError
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
@@ -41,3 +44,41 @@ def test_the_engine_guides_example_learns_its_subgoals_and_the_task():
     v_star = hrlkit.value_iteration(m, 0.95).max(axis=1)[s0]
     assert 0.5 * v_star < Q_root[s0].max() < v_star + 1e-9
     assert "examples/subgoal_q.py" in (DOCS / "engine.md").read_text()
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, DOCS / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # Numba finds the hooks' module by name
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_protocol_guides_example_is_an_hrlkit_learner():
+    _load("subgoal_q")
+    SubgoalQ = _load("subgoal_agent").SubgoalQ
+    env = FourRoomsEnv(goal="G2")
+    m = env.model()
+    goals = [state_of(*cell) for cell in HALLWAYS.values()] + [env.goal_state]
+    agent = SubgoalQ(goals)
+    assert isinstance(agent, Agent)
+    with pytest.raises(ConfigError, match=r"learn\(\)"):
+        agent.greedy_policy()
+    for bad in ({"seed": -1}, {"steps": 0, "seed": 0}, {"seed": 0, "steps": None}):
+        with pytest.raises(ConfigError):
+            agent.learn(m, **{"steps": 10, **bad})
+    with pytest.raises(ConfigError, match="alpha"):
+        SubgoalQ(goals, alpha=0)
+    first = agent.learn(m, 200_000, seed=0)
+    again = SubgoalQ(goals).learn(m, 200_000, seed=0)
+    assert np.array_equal(first.returns, again.returns)
+    assert agent.greedy_policy().shape == (m.n_states,)
+    Q_root = agent.Q_root.copy()
+    scores = agent.evaluate(m, 20, seed=1, max_steps=500)
+    assert np.array_equal(agent.Q_root, Q_root)  # evaluation learns nothing
+    assert np.array_equal(scores.returns, agent.evaluate(m, 20, seed=1, max_steps=500).returns)
+    assert scores.episodes == 20 and scores.terminated.all()  # the greedy policy reaches the goal
+    continued = agent.learn(m, 1_000, seed=2, reset=False)
+    fresh = SubgoalQ(goals).learn(m, 1_000, seed=2)
+    assert continued.steps == fresh.steps == 1_000
+    assert not np.array_equal(continued.lengths, fresh.lengths)  # it went on from what it knew
