@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -82,3 +83,53 @@ def test_the_protocol_guides_example_is_an_hrlkit_learner():
     fresh = SubgoalQ(goals).learn(m, 1_000, seed=2)
     assert continued.steps == fresh.steps == 1_000
     assert not np.array_equal(continued.lengths, fresh.lengths)  # it went on from what it knew
+
+
+ROOT = DOCS.parent
+LINK = re.compile(r"(?<!!)\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def _anchors(markdown: str) -> set[str]:
+    """The anchors of a page's headings, as MkDocs' toc (and GitHub) make them."""
+    found = set()
+    for line in markdown.split("\n"):
+        if line.startswith("#"):
+            title = re.sub(r"[`*]", "", line.lstrip("#").strip()).lower()
+            found.add(re.sub(r"[\s]+", "-", re.sub(r"[^\w\s-]", "", title)))
+    return found
+
+
+def _pages() -> list[Path]:
+    return [ROOT / "README.md", *sorted(DOCS.rglob("*.md"))]
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_relative_link_resolves(page: Path):
+    text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)  # not in code blocks
+    for target in LINK.findall(text):
+        if re.match(r"[a-z]+:", target):
+            continue  # an absolute URL
+        path, _, anchor = target.partition("#")
+        resolved = (page.parent / path).resolve() if path else page
+        assert resolved.is_file(), f"{page.name}: the link {target} names no file"
+        assert path or anchor, f"{page.name}: an empty link"
+        if anchor and resolved.suffix == ".md":
+            assert anchor in _anchors(resolved.read_text()), f"{page.name}: no #{anchor}"
+
+
+def test_the_docs_experiments_table_is_the_readme_s():
+    def rows(text: str) -> list[str]:
+        return [line for line in text.split("\n") if line.startswith("| [`")]
+
+    readme = rows((ROOT / "README.md").read_text().replace("docs/experiments/", ""))
+    assert readme and readme == rows((DOCS / "experiments" / "index.md").read_text())
+
+
+def test_every_name_hrlkit_exports_is_on_an_api_page():
+    pages = {p: p.read_text() for p in (DOCS / "api").glob("*.md")}
+    documented = {m for text in pages.values() for m in re.findall(r"^::: ([\w.]+)", text, re.M)}
+    index = pages[DOCS / "api" / "index.md"]
+    for name, module in hrlkit._EXPORTS.items():
+        where = f"{module}.{name}"
+        assert any(where == d or where.startswith(d + ".") for d in documented), where
+        assert f"`{name}`" in index, f"{name} is not listed in docs/api/index.md"
