@@ -293,7 +293,7 @@ def bare_servo_successes(seed: int, trials: int, **config: object) -> list[bool]
 
 @pytest.mark.slow
 def test_without_the_border_optimism_a_bare_servo_upper_level_no_longer_finds_a_way_up() -> None:
-    # A regression check of the upper level alone (README: the defect's optimism drove the
+    # A regression check of the upper level alone (its docs: the defect's optimism drove the
     # search). While the sub-goal steps that leave the grid kept Q = q_init in Q(λ)'s max,
     # seed 1 (the seed's rewards and state) first stood at trial 191, and seed 3 (R_sub as a
     # gain, the time limit terminal, the moving flag) at 553; with them out of the max neither
@@ -361,7 +361,7 @@ def test_a_missed_sub_goal_ends_the_trial_as_a_failure() -> None:
 
 @pytest.mark.slow
 def test_the_default_hierarchical_learner_on_four_of_the_experiments_seeds() -> None:
-    # README's claims at the paper's budget, on seeds 4-7 of `hrlkit run standup`'s default
+    # The docs' claims at the paper's budget, on seeds 4-7 of `hrlkit run standup`'s default
     # condition with the run's own streams: when this was written seeds 6 and 7 stood (first
     # at trials 273 and 222), 4 and 5 did not, and neither kept standing (0 of its last 75
     # trials; 3 and 4 trials stood in all). ~5 min.

@@ -68,17 +68,14 @@ class StandUp(gym.Env[np.ndarray, np.ndarray]):
     Two values differ from the seeds' set, both in the foot:
 
     * **The foot is 22 cm long (seeds: 12 cm, heel −0.04 m, toe +0.08 m).** With the seeds'
-      foot a stand-up motion exists but is so fragile that nothing learned it: the controller
-      found for it stood from 6/100 starts perturbed by ±1°, an open-loop schedule from 32/100
-      at ±3°, and no learner ever stood (hierarchical or flat, up to 750 trials). With this
-      foot a state-triggered controller (``assets/standup_controller.json``) stands from
-      100/100, 93/100 and 83/100 starts perturbed by ±1°, ±3° and ±5°. The price: there is
+      foot a stand-up motion exists but is so fragile that nothing learned it; with this foot
+      a state-triggered controller (``assets/standup_controller.json``) stands from most
+      perturbed starts (the measurements: docs/experiments/standup.md). The price: there is
       still no quasi-static way off the seat (margin 2.9 cm; seeds' foot 3.8 cm), but once
       the robot has rocked onto its feet, its folded crouch is statically balanced and a
       path of balanced flat-footed postures leads from it to standing, so the momentum is
-      needed only for the rock. (A 21 cm foot, heel −0.05 m, keeps the rise itself dynamic —
-      no such path, margin 3.3 cm — with a controller that stood from 78/100 starts at ±3°;
-      ``scripts/standup_robust_search.py``.)
+      needed only for the rock. (A 21 cm foot, heel −0.05 m, keeps the rise itself dynamic:
+      no such path, margin 3.3 cm; ``scripts/standup_robust_search.py``.)
     * **The shank's capsule starts above the foot (seeds: at the ankle).** There its 15 mm
       radius reached 3 mm below the 12 mm foot capsule: a flat foot put the shank on the floor,
       which after lifting is a fall, so only a robot tilted onto its toe could "stand".

@@ -103,8 +103,7 @@ class StandUpConfig(ExperimentConfig):
     noise_sigma: float = Field(
         0.1,
         ge=0,
-        description="σ_n of the actors' exploration noise (hierarchical and flat; at "
-        "0.2 the feasible controller with such noise added stands from 0/40 starts)",
+        description="σ_n of the actors' exploration noise (hierarchical and flat)",
     )
     hip_torque_limit: float = Field(6.0, gt=0, description="N m (seeds README: 6; easier 8, 10)")
     knee_torque_limit: float = Field(8.0, gt=0, description="N m (seeds README: 8; easier 10, 12)")

@@ -107,8 +107,7 @@ class NestedQ:
     R_EXT = 1; units in brackets):
 
     - ``alpha`` α_Q (Eq. 13) [–], 0.5: chosen on the *flat* system's learning speed for A and B
-      (4 seeds: mean steps over trials 100–150 were 87 at 0.2, 68 at 0.3, 52 at 0.5); the same
-      value serves every system.
+      (docs/experiments/animat.md); the same value serves every system.
     - ``gamma`` γ (Eq. 12) [per decision], 0.99: 0.95 flattened the values too much.
     - ``discount``: "per_decision" (γ once per choice, Eq. 12 as printed) or "per_step" (γ^k
       for a k-step behaviour, the SMDP reading). The prototype saw no material difference.

@@ -14,7 +14,8 @@ for one transition (Eqs. 4.1–4.3)::
 
 (Y the head height, L the robot's length). ``use_sub=False`` drops R_sub (an ablation).
 
-Where this departs from the seed, and why (each measured; see :class:`HierarchicalConfig`):
+Where this departs from the seed, and why (see :class:`HierarchicalConfig`; the measurements
+are in docs/experiments/standup.md):
 a sub-goal sets the joints only, a step of −ΔX, 0 or +ΔX in θ1 and θ2 or "stay", 9 actions
 (``subgoal_space``; θm is not actuated, and the seed's 26 steps in X searched worse); R_sub
 is paid as the rise of Eq. 4.3's value over the best height so far (``sub_rule``; paid for
@@ -141,43 +142,32 @@ class HierarchicalConfig:
     """Constants of the hierarchical stand-up learner (the seed gives none of them)."""
 
     step: float = 1.0
-    """ΔX (rad), the upper level's cell size and sub-goal step. At 1 rad the way up is ~6
-    sub-goals (seven decisions in the shortest stationary servo policy found by
-    ``scripts/standup_subgoal_search.py``), at 0.5 rad ~9."""
+    """ΔX (rad), the upper level's cell size and sub-goal step."""
     use_sub: bool = True
     """Whether the upper level gets the supplementary reward R_sub (Eq. 4.3)."""
     sub_rule: Literal["every", "once", "higher", "gain"] = "gain"
     """Which reached sub-goals pay R_sub. ``every``: each arrival (the seed's literal
     reading); ``once``: each sub-goal at most once per trial; ``higher``: only a sub-goal
     reached with the head higher than at every earlier one in the trial (and than at the
-    start). Under ``every`` a trial that shuffles between seated sub-goals collects
+    start); ``gain``: as ``higher`` but paying only the rise of Eq. 4.3's value over its
+    value at the best height so far, 0.25 · ΔY/L (Eq. 4.3 as a potential), so R_sub sums to
+    at most 0.25 · (L − Y₀)/L ≈ 0.13 over a trial and standing is worth far more than any
+    fall. Under ``every`` a trial that shuffles between seated sub-goals collects
     0.25·(Y/L + 1) ≈ 0.37 per 10–50 ms transition until the time limit, far more than
-    standing pays, and the upper level learns to stay seated; under ``once`` the ~16 seated
-    cells still pay about as much as the way up (measured: the upper level settles on
-    seated sequences). ``higher`` pays for progress only, as R_sub's Y/L intends, but each
-    rise, however small, pays ≥ 0.25, so a falling trial that raises its head in many small
-    steps earns more than standing (2; measured with a bare-servo lower level: Q up to 2.5
-    along falling sequences, and the search stops). ``gain``: as ``higher`` but paying only
-    the rise of Eq. 4.3's value over its value at the best height so far, 0.25 · ΔY/L (Eq.
-    4.3 as a potential), so R_sub sums to at most 0.25 · (L − Y₀)/L ≈ 0.13 over a trial and
-    standing is worth far more than any fall. (Tried and not kept: potential-based shaping
-    with Eq. 4.3's value as the potential, γΦ(s') − Φ(s) with Φ = 0 after the trial's end,
-    stood in 6/12 seeds, 4/12 with Φ × 4; with optimistic Q the rule matters little.)"""
+    standing pays; ``higher`` pays for progress only, as R_sub's Y/L intends, but each rise,
+    however small, pays ≥ 0.25, so a falling trial that raises its head in many small steps
+    earns more than standing (2)."""
     alpha: float = 0.2
     """Q(λ) learning rate."""
     gamma: float = 0.99
-    """Discount per sub-goal decision. At 0.9 standing, ~7–10 decisions away (holds
-    included), was worth less than the R_sub of the sub-goals on the way."""
+    """Discount per sub-goal decision."""
     lam: float = 0.9
     """λ of Peng's Q(λ) (Morimoto & Doya: "close to 1")."""
     beta0: float = 20.0
     """Boltzmann β on the first trial. High, with optimistic ``q_init``: the search is then
-    systematic (an untried sub-goal looks best until tried). From β = 1 (near uniform over
-    26 sub-goals) no seed stood in 750 trials."""
+    systematic (an untried sub-goal looks best until tried)."""
     beta_rate: float = 0.0
-    """β rises by this much per trial (the seed: a rising β) ... Held (0) by default: with
-    the other defaults, rising by 0.02 per trial to 40 stood in 3/12 seeds within 750
-    trials, held at 20 in 7/8 (seeds 0-7) and 5/12 (seeds 8-19)."""
+    """β rises by this much per trial (the seed: a rising β) ... Held (0) by default."""
     beta_max: float = 40.0
     """... up to this."""
     final_goal_holds: bool = True
@@ -190,8 +180,7 @@ class HierarchicalConfig:
     lifted_state: bool = True
     """The upper level's state is X's cell and whether the seat has left the floor (the env's
     ``lifted``). X alone aliases the seated robot and the robot crouched on its feet at the
-    same angles, which need different sub-goals: over X's cells alone no stationary policy
-    of the servo sub-goals stands (``scripts/standup_subgoal_search.py --stationary``)."""
+    same angles, which need different sub-goals."""
     q_init: float = 1.0
     """Initial Q of every (cell, sub-goal) whose step stays in the grid (the others are −∞:
     never chosen, never in a max). Above the returns seen (optimistic), each untried
@@ -200,12 +189,7 @@ class HierarchicalConfig:
     """κ of a count-based exploration bonus (MBIE-EB, Strehl & Littman 2008): each sub-goal
     transition's R_T gets κ/√n(x, u) added, n(x, u) the times sub-goal u has been chosen in
     state x (this one included), so Q(λ) learns optimism that fades as a choice is tried,
-    on top of optimistic initial values (``q_init``). 0: no bonus. Measured on tuning seeds
-    0-5 of ``scripts/standup_upper_check.py --learn --noise 0.1`` (750 trials): κ = 0 stood
-    in 0/6 seeds, 0.1 in 5/6 (and 2 of seeds 6-9), 0.3 in 4/6; with q_init 0.5 (κ 0.3 or 0.5)
-    or α = 0.5 (κ 0.1 or 0.3) 0-2/6. Until the invalid sub-goal steps were kept out of Q(λ)'s
-    max, their entries stayed at q_init, a permanent optimism at the border cells that did
-    this bonus's work; the measurements in the other fields' notes were taken with it."""
+    on top of optimistic initial values (``q_init``). 0: no bonus."""
     max_duration: float = 0.3
     """A sub-goal not reached in this many seconds times out (a new decision follows). A
     sub-goal that cannot be reached so acts as "wait"; the motion needs waits of ~0.3 s
@@ -216,52 +200,37 @@ class HierarchicalConfig:
     """Whether the transition that ends at the trial's time limit is terminal for Q(λ) (value
     0) rather than bootstrapped. Bootstrapped, a sub-goal that times out where it started
     (a wait, seated) keeps Q ≈ γ · max Q of its own state, so with optimistic ``q_init`` a
-    seated wait keeps looking as good as untried sub-goals (measured with a bare-servo lower
-    level: trials that sit out the 3 s until the end). The trial is the task's episode, so
-    its end is terminal."""
+    seated wait keeps looking as good as untried sub-goals. The trial is the task's episode,
+    so its end is terminal."""
     phase_speed: float = 1.0
     """If > 0, the upper level's state also says whether the robot is moving: whether the
     fastest joint rate max |θ̇i| exceeds this (rad/s). The cells alias a robot at rest and
     one swinging through the same angles, which need different sub-goals (velocity is not in
-    X). 0: no such flag (the paper's X). With a bare-servo lower level the three of
-    ``sub_rule="gain"``, ``deadline_terminal`` and this flag stood in 6/12 seeds within 750
-    trials, none of them in 1/12."""
+    X). 0: no such flag (the paper's X)."""
     subgoal_space: Literal["X", "joints"] = "joints"
     """What a sub-goal sets. ``X``: a target for all of X = (θm, θ1, θ2), one of the 26 steps
     of ΔX (the seed). ``joints``: a target for the joints (θ1, θ2) only, one of 8 steps of ΔX
     or "stay" (hold the current cell's joint centre for ``max_duration``): 9 actions. θm is
     not actuated (it follows from the joints and the body's rocking), so a θm target is
     reached or not by the dynamics alone, and 17 of the 26 steps (valid ones) differ from
-    another only in it; θm stays in the state. Measured (750 trials, lower level learning
-    with σ_n = 0.1 and a greedy hold): ``joints`` stood in 7/8 seeds, ``X`` in 4/8."""
+    another only in it; θm stays in the state."""
     theta_m_step: float = 0.0
     """The state grid's cell size in θm (rad); 0: ``step``. θm says where the centre of mass
-    is over the foot, the balance the final goal needs; at 1 rad it has two cells. Measured
-    over a bare-servo lower level (sub-goals in joint space, 12 seeds): 0.25 rad stood in
-    5/12, 0.5 in 6/12, ΔX (1 rad) in 7/12."""
+    is over the foot, the balance the final goal needs; at 1 rad it has two cells."""
     miss_ends_trial: bool = True
     """Whether a sub-goal not reached within ``max_duration`` ends the trial as a failure
     (R_T = 0, terminal; Eq. 4.3's "failure") rather than being followed by a new decision.
-    "stay" and the final goal end by time and are not misses. Measured with the other
-    defaults (750 trials, σ_n = 0.1): 9/12 (seeds 0-11) and 6/12 (seeds 12-23) stood, against
-    5/12 on seeds 12-23 with a new decision after a miss; with it, ``q_init`` 0.5 or 0.3 or
-    α = 0.5 stood in 1-2/12 (seeds 0-11): the search depends on strong optimism."""
+    "stay" and the final goal end by time and are not misses."""
     success_quiets_noise: bool = True
     """Whether each module's exploration noise is divided by 1 + the number of transitions it
     ran in trials that stood (:meth:`ContinuousActorCritic.succeeded`), so that a found way
     up is exploited rather than explored away (the lower level's counterpart of θ̇̃'s "memory
-    of successful trials", Eq. 4.5). Measured (750 trials, seeds 0-11): the same 9 seeds
-    stand (the first success is unchanged), and 6 of them stand in 79-100% of their last 100
-    trials, against 0-4% without; in the experiment (20 seeds) 3 of the 11 standing seeds
-    stand in ≥ 97% of their last 75 trials, the rest lose it (counting once per successful
-    trial rather than per transition: the same 3). (Replaying the successful trial's
-    sub-goal transitions 5 or 20 times with one-step Q-learning instead: 0-49%.)"""
+    of successful trials", Eq. 4.5)."""
     hold_explores: bool = False
     """Whether the final goal's module explores (adds its actor's noise) while it holds the
     final goal. Standing still needs precise balance, and noise there topples a robot that
-    has arrived: with σ_n = 0.1 and sub-goals in joint space, exploring there stood in 0/8
-    seeds within 750 trials, greedy in 7/8. False: it acts greedily there (its critic still
-    learns; its actor, which learns from the noise, does not)."""
+    has arrived. False: it acts greedily there (its critic still learns; its actor, which
+    learns from the noise, does not)."""
 
     def grid(self) -> Grid:
         """The grid of cells of side ΔX over X, aligned so that the standing posture
