@@ -125,6 +125,14 @@ def test_the_docs_experiments_table_is_the_readme_s():
     assert readme and readme == rows((DOCS / "experiments" / "index.md").read_text())
 
 
+def test_the_sites_copies_of_the_readmes_snippet_are_the_readmes():
+    def snippet(path: Path) -> str:
+        return path.read_text().split("```python\n", 1)[1].split("```", 1)[0]
+
+    readme = snippet(ROOT / "README.md")
+    assert snippet(DOCS / "index.md") == readme and snippet(DOCS / "library.md") == readme
+
+
 def test_every_name_hrlkit_exports_is_on_an_api_page():
     pages = {p: p.read_text() for p in (DOCS / "api").glob("*.md")}
     documented = {m for text in pages.values() for m in re.findall(r"^::: ([\w.]+)", text, re.M)}
@@ -133,3 +141,13 @@ def test_every_name_hrlkit_exports_is_on_an_api_page():
         where = f"{module}.{name}"
         assert any(where == d or where.startswith(d + ".") for d in documented), where
         assert f"`{name}`" in index, f"{name} is not listed in docs/api/index.md"
+
+
+@pytest.mark.skipif(
+    not hasattr(hrlkit.QLearning, "evaluate"), reason="the agent protocol (issue 12) has not landed"
+)
+def test_the_readmes_library_in_ten_lines_runs():
+    block = (ROOT / "README.md").read_text().split("```python\n", 1)[1].split("```", 1)[0]
+    namespace: dict = {}
+    exec(compile(block, "README.md", "exec"), namespace)
+    assert namespace["agent"].greedy_policy().shape == (500,)
