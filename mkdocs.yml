@@ -2,6 +2,7 @@ site_name: hrlkit
 site_description: Hierarchical reinforcement learning with compiled tabular drivers
 docs_dir: docs
 site_dir: site
+use_directory_urls: false  # so that site/index.html can be browsed from the disk
 strict: true
 hooks:
   - docs_hooks.py
