@@ -8,8 +8,8 @@ terminates there). docs/engine.md walks through it; tests/test_docs.py runs it.
 import numba as nb
 import numpy as np
 
-from hrlkit.core.drivers import HOT_LOOP
 from hrlkit.core.execution import engine
+from hrlkit.core.kernels import HOT_LOOP
 from hrlkit.core.updates import row_max
 
 
