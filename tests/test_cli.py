@@ -53,7 +53,7 @@ def test_help_is_fast_and_imports_nothing_heavy() -> None:
     # Under 0.5 s on an idle machine, about 0.2 s of it Gymnasium's own import; on a loaded one,
     # within 2.5 times that import measured in the same conditions.
     times, gymnasium_times = [], []
-    for _ in range(3):
+    for _ in range(5):
         seconds, done = _seconds("-m", "hrlkit.cli", "--help")
         times.append(seconds)
         assert done.returncode == 0 and "run" in done.stdout and "compare" in done.stdout
