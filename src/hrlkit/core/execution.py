@@ -69,6 +69,7 @@ Each frame accumulates ret ← ret + γ_ret^k·ρ over its children's returns ρ
 
 from __future__ import annotations
 
+import math
 import time
 import types
 from collections.abc import Callable
@@ -78,9 +79,10 @@ import numba as nb
 import numpy as np
 
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, sample_index_with
+from hrlkit.core.drivers import HOT_LOOP, LearnResult, check_discrete_env, sample_index_with
+from hrlkit.core.model import TabularModel
 from hrlkit.core.rng import draw, is_inlinable
-from hrlkit.errors import ConfigError
+from hrlkit.errors import ConfigError, ModelError, SpaceError
 
 EPISODE_TRUNCATED, EPISODE_TERMINATED, EPISODE_ROOT_DONE = 0, 1, 2
 
@@ -193,13 +195,81 @@ def _unbound_hook(*args):
     raise TypeError("run_episodes is a template: run it through engine(tag, hooks)")
 
 
-# the template's hooks and termination rule; each Engine compiles a copy of run_episodes with
-# its own bound here
-choose = terminates = transition = on_step = _unbound_hook
+def _tabular_world(one_outcome: bool, pcg64: bool) -> tuple[Any, Any]:
+    """The (world_reset, world_step) of :func:`run_episodes`'s compiled copies, on ``world`` =
+    ``TabularModel.arrays()``: an initial state drawn from the initial distribution, an
+    outcome of (x, u) from its distribution. ``one_outcome``: every (x, u) has a single
+    outcome, whose uniform is drawn without searching the distribution (the stream stays that
+    of sampling); ``pcg64``: the Generator is PCG64 (:func:`~hrlkit.core.rng.is_inlinable`), its
+    draws inlined with no check. The model's own step limit is applied by the loop, so
+    ``world_step`` never truncates."""
+
+    @nb.njit(inline="always")
+    def world_reset(world, rng):
+        init_cdf = world[5]
+        return sample_index_with(init_cdf, init_cdf.shape[0], rng, pcg64)
+
+    @nb.njit(inline="always")
+    def world_step(world, x, u, rng):
+        next_state, cum_prob, reward, terminated, n_outcomes, _ = world
+        if one_outcome:
+            draw(rng, pcg64)
+            k = 0
+        else:
+            k = sample_index_with(cum_prob[x, u], n_outcomes[x, u], rng, pcg64)
+        return next_state[x, u, k], reward[x, u, k], terminated[x, u, k], False
+
+    return world_reset, world_step
+
+
+class EnvWorld:
+    """A Gymnasium env with Discrete spaces as the world of :func:`run_episodes`'s Python copy:
+    seeded once, with ``seed``, at its first reset; observations checked to lie in the
+    observation space and rewards to be finite (the compiled hooks index arrays unchecked)."""
+
+    def __init__(self, env: Any, seed: int) -> None:
+        self.env = env
+        self.n_states, self.n_actions = check_discrete_env(env)
+        self.seed: int | None = seed
+        self.steps = 0
+
+    def observation(self, obs: Any) -> int:
+        x = int(obs)
+        if not 0 <= x < self.n_states:
+            raise SpaceError(
+                f"the env returned observation {obs!r}, outside its observation space "
+                f"Discrete({self.n_states}); fix the env or its observation_space"
+            )
+        return x
+
+
+def env_reset(world: EnvWorld, rng: np.random.Generator) -> int:
+    """:func:`run_episodes`'s ``world_reset`` on an env: ``env.reset``, seeded at the first."""
+    obs, _ = world.env.reset(seed=world.seed)
+    world.seed = None
+    return world.observation(obs)
+
+
+def env_step(
+    world: EnvWorld, x: int, u: int, rng: np.random.Generator
+) -> tuple[int, float, bool, bool]:
+    """:func:`run_episodes`'s ``world_step`` on an env: ``env.step(u)`` (the env has its own
+    random stream; ``rng`` is the hooks')."""
+    obs, r, terminated, truncated, _ = world.env.step(u)
+    r = float(r)
+    if not math.isfinite(r):
+        raise ModelError(
+            f"the env returned reward {r} at step {world.steps}; rewards must be finite"
+        )
+    world.steps += 1
+    return world.observation(obs), r, bool(terminated), bool(truncated)
+
+
+# the template's world, hooks and termination rule; each Engine compiles a copy of
+# run_episodes with its own bound here (and makes one Python copy for Gymnasium envs)
+world_reset = world_step = choose = terminates = transition = on_step = _unbound_hook
 interrupts = None
 outermost = False
-deterministic = False  # every (x, u) of the world has one outcome (the copies of _pick)
-pcg64 = False  # the Generator is PCG64 (rng.is_inlinable): the engine's draws unchecked
 
 TERMINATION_RULES = ("innermost", "outermost")
 
@@ -224,16 +294,18 @@ def run_episodes(
 ):
     """Run up to ``n_episodes`` episodes or ``step_budget`` primitive steps, whichever is first.
 
-    ``world`` is ``TabularModel.arrays()``. Per episode it writes the undiscounted env return,
-    the length and how it ended (EPISODE_TERMINATED, EPISODE_TRUNCATED — the model's step limit
-    or the budget — or EPISODE_ROOT_DONE) into ``out_*[episode]``. Returns (episodes, steps).
-    The hooks are the engine's (:func:`engine`), fixed when it is compiled.
+    ``world`` is what the copy's ``world_reset(world, rng) -> x`` and ``world_step(world, x, u,
+    rng) -> (x_next, r, terminated, truncated)`` take: ``TabularModel.arrays()`` in the compiled
+    copies, an :class:`EnvWorld` in the Python one. Per episode it writes the undiscounted env
+    return, the length and how it ended (EPISODE_TERMINATED, EPISODE_TRUNCATED — the world's
+    or ``max_episode_steps``'s step limit, or the budget — or EPISODE_ROOT_DONE) into
+    ``out_*[episode]``. Returns (episodes, steps). The hooks are the engine's (:func:`engine`),
+    fixed when it is compiled.
     """
-    next_state, cum_prob, reward, terminated, n_outcomes, init_cdf = world
     steps = 0
     episodes = 0
     while episodes < n_episodes and steps < step_budget:
-        x = sample_index_with(init_cdf, init_cdf.shape[0], rng, pcg64)
+        x = world_reset(world, rng)
         stack.depth[0] = 0
         _push(stack, root, x)
         total = 0.0
@@ -255,19 +327,16 @@ def run_episodes(
             if u >= n_actions:
                 _push(stack, u, x)
                 continue
-            if deterministic:
-                draw(rng, pcg64)  # the one outcome's draw: the stream stays that of sampling
-                k = 0
-            else:
-                k = sample_index_with(cum_prob[x, u], n_outcomes[x, u], rng, pcg64)
-            x_next = next_state[x, u, k]
-            r = reward[x, u, k]
-            ended = terminated[x, u, k]
+            x_next, r, ended, world_cut = world_step(world, x, u, rng)
             steps += 1
             length += 1
             total += r
             stack.clock[0] += 1
-            cut = (max_episode_steps > 0 and length >= max_episode_steps) or steps >= step_budget
+            cut = (
+                world_cut
+                or (max_episode_steps > 0 and length >= max_episode_steps)
+                or steps >= step_budget
+            )
             truncated = cut and not ended
             on_step(algo, stack, f + 1, x, u, r, x_next, ended, rng)
             rho = transition(algo, stack, f, u, r, gamma_return, 1, x_next, ended, truncated)
@@ -336,12 +405,13 @@ class Engine:
         for one_outcome in (False, True):
             for inline in (False, True):
                 suffix = ("_deterministic" if one_outcome else "") + ("_pcg64" if inline else "")
-                copy = types.FunctionType(run_episodes.__code__,
-                                          dict(bound, deterministic=one_outcome, pcg64=inline),
-                                          name + suffix, run_episodes.__defaults__)  # fmt: skip
-                copy.__qualname__ = copy.__name__
-                copy.__doc__ = run_episodes.__doc__
+                reset, step = _tabular_world(one_outcome, inline)
+                copy = _copy(run_episodes, dict(bound, world_reset=reset, world_step=step),
+                             name + suffix)  # fmt: skip
                 self._dispatchers[one_outcome, inline] = nb.njit(**HOT_LOOP)(copy)
+        self._hooks = hooks
+        self._outermost = termination == "outermost"
+        self._name = name
 
     def _pick(self, args: tuple[Any, ...]) -> Any:
         """The copy for the arguments of :func:`run_episodes`: for its world (deterministic if
@@ -352,13 +422,41 @@ class Engine:
         """Run :func:`run_episodes` with these arguments."""
         return self._pick(args)(*args)
 
-    def learn(self, model: Any, algo: Any, root: int, gamma_return: float, steps: int,
+    def python_driver(self, algo: Any, stack: CallStack, rng: np.random.Generator) -> Any:
+        """:func:`run_episodes` run as Python on an :class:`EnvWorld` (same code, same
+        arguments), calling this engine's compiled hooks; each hook is compiled (or loaded)
+        once for the types of ``algo``, ``stack`` and ``rng``, so calls skip Numba's type
+        dispatch."""
+        names = ("choose", "terminates", "transition", "on_step", "interrupts")
+        x, f, r, ok = 0, 0, 0.0, False  # examples of the hooks' int, float and bool arguments
+        examples = {
+            "choose": (algo, x, x, stack, f, rng),
+            "terminates": (algo, x, x, stack, f, rng),
+            "transition": (algo, stack, f, x, r, r, x, x, ok, ok),
+            "on_step": (algo, stack, f, x, x, r, x, ok, rng),
+            "interrupts": (algo, stack, x, rng),
+        }
+        py: dict[str, Any] = dict(run_episodes.__globals__, world_reset=env_reset,
+                                  world_step=env_step, outermost=self._outermost)  # fmt: skip
+        for name, hook in zip(names, self._hooks, strict=True):
+            py[name] = hook if hook is None else _entry_point(hook, examples[name])
+        for helper in (_push, _credit, _return):
+            py[helper.__name__] = _copy(helper.py_func, py, helper.__name__)
+        return _copy(run_episodes, py, self._name + "_python")
+
+    def learn(self, world: Any, algo: Any, root: int, gamma_return: float, steps: int,
               depth: int, rng: np.random.Generator, episodes: int | None = None,
               clock: np.ndarray | None = None) -> LearnResult:  # fmt: skip
-        """Run episodes of ``model`` (a TabularModel) until ``steps`` primitive steps are spent
-        (or ``episodes`` episodes have ended, if given), with a stack ``depth`` deep. A
-        ``clock`` ([steps, episodes] of earlier calls) starts the stack's clock, so schedules
-        continue from there, and is advanced in place."""
+        """Run episodes of ``world`` until ``steps`` primitive steps are spent (or ``episodes``
+        episodes have ended, if given), with a stack ``depth`` deep. A ``clock`` ([steps,
+        episodes] of earlier calls) starts the stack's clock, so schedules continue from there,
+        and is advanced in place.
+
+        ``world`` is a TabularModel (the compiled copy runs) or a Gymnasium env with Discrete
+        spaces (:meth:`python_driver`: the same loop as Python, stepping the env, calling the
+        same compiled hooks). The env is seeded once, from ``rng``, at the first reset, and
+        truncates by its own step limit (Gymnasium's TimeLimit); its truncated episodes
+        bootstrap, its terminated ones do not, as on a model."""
         n = steps if episodes is None else min(steps, episodes)
         out_return = np.zeros(n)
         out_length = np.zeros(n, dtype=np.int64)
@@ -366,10 +464,15 @@ class Engine:
         stack = CallStack.empty(depth)
         if clock is not None:
             stack.clock[:] = clock
+        if isinstance(world, TabularModel):
+            run, arrays = self, world.arrays()
+            n_actions, limit = world.n_actions, world.max_episode_steps or 0
+        else:
+            arrays = EnvWorld(world, int(rng.integers(2**63)))
+            run, n_actions, limit = self.python_driver(algo, stack, rng), arrays.n_actions, 0
         start = time.perf_counter()
-        done, used = self(model.arrays(), algo, root, model.n_actions, gamma_return,
-                          model.max_episode_steps or 0, n, steps, stack,
-                          rng, out_return, out_length, out_status)  # fmt: skip
+        done, used = run(arrays, algo, root, n_actions, gamma_return, limit, n, steps, stack,
+                         rng, out_return, out_length, out_status)  # fmt: skip
         if clock is not None:
             clock[:] = stack.clock
         return LearnResult(out_return[:done].copy(), out_length[:done].copy(),
@@ -390,6 +493,23 @@ class Engine:
         if not hasattr(dispatcher, "typeof_pyval"):  # NUMBA_DISABLE_JIT: plain Python
             return dispatcher
         return dispatcher.compile(tuple(dispatcher.typeof_pyval(a) for a in args))
+
+
+def _copy(fn: Any, globals_: dict[str, Any], name: str) -> types.FunctionType:
+    """``fn``'s code as a new function with its globals ``globals_`` (its hooks, world, helpers
+    bound there), named ``name``."""
+    copy = types.FunctionType(fn.__code__, globals_, name, fn.__defaults__)
+    copy.__qualname__ = name
+    copy.__doc__ = fn.__doc__
+    return copy
+
+
+def _entry_point(hook: Any, args: tuple[Any, ...]) -> Any:
+    """A compiled hook's machine code for arguments of the types of ``args``, callable from
+    Python without Numba's type dispatch (the hook itself if it is not compiled)."""
+    if not hasattr(hook, "typeof_pyval"):  # plain Python, or NUMBA_DISABLE_JIT
+        return hook
+    return hook.compile(tuple(hook.typeof_pyval(a) for a in args))
 
 
 def engine(tag: str, choose: Any, terminates: Any, transition: Any, on_step: Any,
