@@ -16,7 +16,7 @@ from scipy import stats
 
 from hrlkit.core.drivers import HOT_LOOP
 from hrlkit.core.execution import engine
-from hrlkit.core.model import TabularModel
+from hrlkit.core.model import TabularModel, value_iteration
 from hrlkit.envs.tabular import TableEnv
 from hrlkit.errors import ModelError, SpaceError
 from tests.core.test_execution import (
@@ -251,3 +251,47 @@ def test_a_box_space_a_bad_reward_or_observation_is_a_one_line_error():
     with pytest.raises(SpaceError, match="observation 7, outside") as info:
         run(_BadEnv(obs=7))
     assert "\n" not in str(info.value)
+
+
+# one-step Q-learning through the engine: the root picks primitives ε-greedily (ε = 0.3) and
+# learns Q(x, a) ← Q + α(r + γ·max Q(x') − Q), no bootstrap where the episode terminated,
+# α = n(x, a)^−0.6
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _q_choose(algo, node, x, stack, f, rng):
+    Q = algo[0]
+    if rng.random() < 0.3:
+        return 0 if rng.random() < 0.5 else 1
+    return 0 if Q[x, 0] >= Q[x, 1] else 1
+
+
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _q_terminates(algo, node, x, stack, f, rng):
+    return False
+
+
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _q_transition(algo, stack, f, child, r, discount, k, x_w, terminated, truncated):
+    Q, visits = algo[0], algo[1]
+    x = stack.x_choice[f]
+    visits[x, child] += 1
+    target = r if terminated else r + discount * max(Q[x_w, 0], Q[x_w, 1])
+    Q[x, child] += (target - Q[x, child]) / visits[x, child] ** 0.6
+    return r
+
+
+Q_LEARNING = engine("toy_q_learning", _q_choose, _q_terminates, _q_transition, _walk_on_step)
+
+
+@pytest.mark.parametrize("driver", ["model", "env"])
+def test_q_learned_through_either_driver_matches_value_iteration_with_truncation(driver):
+    # episodes truncated after 7 steps (the model's limit, the env's TimeLimit): Q reaches Q*
+    # of the untruncated task only if truncated steps bootstrap
+    n, gamma, limit = 6, 0.9, 7
+    P = slippery_P(n, 0.9)
+    model = TabularModel.from_transitions(P, np.eye(n)[0], max_episode_steps=limit)
+    world = model if driver == "model" else gym.wrappers.TimeLimit(PEnv(P, np.eye(n)[0]), limit)
+    Q, visits = np.zeros((n, 2)), np.zeros((n, 2), np.int64)
+    result = Q_LEARNING.learn(world, (Q, visits), 2, gamma, 30_000, 2, np.random.default_rng(3))
+    assert (~result.terminated).sum() > result.episodes / 4  # many episodes truncated
+    Q_star = value_iteration(model, gamma)
+    assert np.abs(Q - Q_star)[: n - 1].max() < 0.15, (Q, Q_star)

@@ -4,8 +4,9 @@ Digney's behaviours, Sutton's options, Dietterich's MAXQ subtasks, Parr's HAM ma
 Morimoto's sub-goals differ in how their inner policies and terminations are *learned*, not in
 how they are *executed*: each runs until it terminates and returns a reward sum, a discount and
 a duration to whoever invoked it. This module is that shared execution: a call stack run by one
-compiled loop over a :class:`~hrlkit.TabularModel`. An algorithm supplies four compiled hooks and
-its state (``algo``, any tuple of arrays); it never writes its own loop.
+compiled loop over a :class:`~hrlkit.TabularModel`, or the same loop run as Python over a
+Gymnasium env with Discrete spaces. An algorithm supplies four compiled hooks and its state
+(``algo``, any tuple of arrays); it never writes its own loop.
 
 Ids: 0..n_actions-1 are primitive actions; ids ≥ n_actions are *controllers* (composite
 actions), one of which is the root. A frame on the stack is one active controller. When frame f
@@ -61,6 +62,16 @@ appended another copy to the cache file.) A world whose every (x, u) has a singl
 in a second copy that draws the outcome's uniform number without searching the cumulative
 distribution, and a PCG64 Generator in one whose own draws are inlined without checking the
 generator (:mod:`hrlkit.core.rng`); results are those of the general copy, draw for draw.
+
+Two drivers run :func:`run_episodes`, whose world is reached only through ``world_reset`` and
+``world_step``: on a TabularModel its compiled copy, those two inlined (the model's sampling);
+on a Gymnasium env the same code run as Python (:meth:`Engine.python_driver`) with ``env.reset``
+and ``env.step``, calling the same compiled hooks, each specialised once per run for its
+argument types (Numba's dispatch on every call would cost more than the hook). Hook order and
+arguments, termination rules, budgets and flags are thus the same on both, and on a model
+and an env with the same table the results agree in distribution (the env draws its outcomes
+from its own stream, seeded from ``rng`` at its first reset). The compiled one is the fast
+path.
 
 Each frame accumulates ret ← ret + γ_ret^k·ρ over its children's returns ρ, so that with
 γ_ret = γ a controller's return is Σ_i γ^i r_i (SMDP); with γ_ret = 1 it is the plain sum
@@ -234,6 +245,7 @@ class EnvWorld:
         self.steps = 0
 
     def observation(self, obs: Any) -> int:
+        """An observation of the env as a state index, checked to lie in its space."""
         x = int(obs)
         if not 0 <= x < self.n_states:
             raise SpaceError(
@@ -419,7 +431,10 @@ class Engine:
         return self._dispatchers[bool(np.all(args[0][4] <= 1)), is_inlinable(args[9])]
 
     def __call__(self, *args: Any) -> tuple[int, int]:
-        """Run :func:`run_episodes` with these arguments."""
+        """Run :func:`run_episodes` with these arguments: compiled on a model's arrays, as
+        Python (:meth:`python_driver`) on an :class:`EnvWorld`."""
+        if isinstance(args[0], EnvWorld):
+            return self.python_driver(args[1], args[8], args[9])(*args)
         return self._pick(args)(*args)
 
     def python_driver(self, algo: Any, stack: CallStack, rng: np.random.Generator) -> Any:
@@ -440,8 +455,8 @@ class Engine:
                                   world_step=env_step, outermost=self._outermost)  # fmt: skip
         for name, hook in zip(names, self._hooks, strict=True):
             py[name] = hook if hook is None else _entry_point(hook, examples[name])
-        for helper in (_push, _credit, _return):
-            py[helper.__name__] = _copy(helper.py_func, py, helper.__name__)
+        for helper in (_push, _credit, _return):  # as Python (NUMBA_DISABLE_JIT: already)
+            py[helper.__name__] = _copy(getattr(helper, "py_func", helper), py, helper.__name__)
         return _copy(run_episodes, py, self._name + "_python")
 
     def learn(self, world: Any, algo: Any, root: int, gamma_return: float, steps: int,
@@ -465,14 +480,13 @@ class Engine:
         if clock is not None:
             stack.clock[:] = clock
         if isinstance(world, TabularModel):
-            run, arrays = self, world.arrays()
-            n_actions, limit = world.n_actions, world.max_episode_steps or 0
+            arrays, n_actions, limit = world.arrays(), world.n_actions, world.max_episode_steps or 0
         else:
             arrays = EnvWorld(world, int(rng.integers(2**63)))
-            run, n_actions, limit = self.python_driver(algo, stack, rng), arrays.n_actions, 0
+            n_actions, limit = arrays.n_actions, 0
         start = time.perf_counter()
-        done, used = run(arrays, algo, root, n_actions, gamma_return, limit, n, steps, stack,
-                         rng, out_return, out_length, out_status)  # fmt: skip
+        done, used = self(arrays, algo, root, n_actions, gamma_return, limit, n, steps, stack,
+                          rng, out_return, out_length, out_status)  # fmt: skip
         if clock is not None:
             clock[:] = stack.clock
         return LearnResult(out_return[:done].copy(), out_length[:done].copy(),
