@@ -15,7 +15,7 @@ import pytest
 from scipy import stats
 
 from hrlkit.core.drivers import HOT_LOOP
-from hrlkit.core.execution import engine
+from hrlkit.core.execution import CallStack, EnvWorld, engine
 from hrlkit.core.model import TabularModel, value_iteration
 from hrlkit.envs.tabular import TableEnv
 from hrlkit.errors import ModelError, SpaceError
@@ -295,3 +295,20 @@ def test_q_learned_through_either_driver_matches_value_iteration_with_truncation
     assert (~result.terminated).sum() > result.episodes / 4  # many episodes truncated
     Q_star = value_iteration(model, gamma)
     assert np.abs(Q - Q_star)[: n - 1].max() < 0.15, (Q, Q_star)
+
+
+def test_direct_calls_and_specialise_run_the_python_driver_on_an_env_world():
+    eng = ENGINES["innermost"]
+    logs = []
+    for mode in ("model", "env", "specialised"):
+        world = corridor().arrays() if mode == "model" else EnvWorld(corridor_env(), 0)
+        table = np.array([[99, X], [3, Y], [5, 0]], np.int64)
+        log, n = np.zeros((1000, 6), np.int64), np.zeros(1, np.int64)
+        out = np.zeros(2), np.zeros(2, np.int64), np.zeros(2, np.int64)
+        args = (world, (table, log, n), ROOT, 2, 1.0, 0, 2, 100, CallStack.empty(4),
+                np.random.default_rng(0), *out)  # fmt: skip
+        run = eng.specialise(*args) if mode == "specialised" else eng
+        assert run(*args) == (2, 18)
+        logs.append(log[: n[0]])
+    np.testing.assert_array_equal(logs[1], logs[0])
+    np.testing.assert_array_equal(logs[2], logs[0])

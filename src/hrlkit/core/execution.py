@@ -501,8 +501,11 @@ class Engine:
         of twenty arrays: more than a short episode. Only for callers that run many short calls
         on arguments whose types cannot change (same dtypes and dimensions): the compiled code
         does not check them. It is the copy for ``args``'s world and Generator (see
-        :meth:`_pick`), so later calls must pass worlds and Generators of the same kind.
+        :meth:`_pick`), so later calls must pass worlds and Generators of the same kind. On an
+        :class:`EnvWorld` it is :meth:`python_driver` for these arguments.
         """
+        if isinstance(args[0], EnvWorld):
+            return self.python_driver(args[1], args[8], args[9])
         dispatcher = self._pick(args)
         if not hasattr(dispatcher, "typeof_pyval"):  # NUMBA_DISABLE_JIT: plain Python
             return dispatcher
