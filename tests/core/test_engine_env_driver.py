@@ -18,7 +18,7 @@ from hrlkit.core.drivers import HOT_LOOP
 from hrlkit.core.execution import CallStack, EnvWorld, engine
 from hrlkit.core.model import TabularModel, value_iteration
 from hrlkit.envs.tabular import TableEnv
-from hrlkit.errors import ModelError, SpaceError
+from hrlkit.errors import ConfigError, ModelError, SpaceError
 from tests.core.test_execution import (
     ENGINES,
     INTERRUPTING,
@@ -240,6 +240,8 @@ class _BadEnv(gym.Env):
 
 
 def test_a_box_space_a_bad_reward_or_observation_is_a_one_line_error():
+    with pytest.raises(ConfigError, match="TabularModel or a Gymnasium env with Discrete"):
+        run("Taxi-v4")
     box = _BadEnv()
     box.observation_space = gym.spaces.Box(0.0, 1.0, (2,))
     with pytest.raises(SpaceError, match="Discrete spaces") as info:

@@ -90,8 +90,9 @@ import numba as nb
 import numpy as np
 
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, check_discrete_env, sample_index_with
+from hrlkit.core.drivers import HOT_LOOP, LearnResult, sample_index_with
 from hrlkit.core.model import TabularModel
+from hrlkit.core.protocol import world_shape
 from hrlkit.core.rng import draw, is_inlinable
 from hrlkit.errors import ConfigError, ModelError, SpaceError
 
@@ -240,7 +241,7 @@ class EnvWorld:
 
     def __init__(self, env: Any, seed: int) -> None:
         self.env = env
-        self.n_states, self.n_actions = check_discrete_env(env)
+        self.n_states, self.n_actions = world_shape(env, "Engine.learn")
         self.seed: int | None = seed
         self.steps = 0
 
