@@ -7,6 +7,7 @@ Gymnasium env with Discrete spaces.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, ClassVar
 
@@ -18,12 +19,12 @@ from hrlkit.core.drivers import (
     WATKINS,
     LearnerSpec,
     LearnResult,
-    check_discrete_env,
     learn_compiled,
     learn_python,
 )
-from hrlkit.core.exploration import EpsilonGreedy, Exploration
+from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy
 from hrlkit.core.model import TabularModel, check_discount
+from hrlkit.core.protocol import check_evaluate, check_learn
 from hrlkit.core.schedules import Schedule, as_schedule
 from hrlkit.errors import ConfigError
 
@@ -95,34 +96,67 @@ class TabularLearner:
         )
 
     def learn(
-        self, env: Any, steps: int, seed: int | np.random.Generator = 0, reset: bool = True
+        self,
+        world: Any,
+        steps: int | None = None,
+        *,
+        episodes: int | None = None,
+        seed: int | np.random.Generator,
+        reset: bool = True,
     ) -> LearnResult:
-        """Learn for ``steps`` primitive steps; all randomness from ``seed``.
+        """Learn until ``steps`` primitive steps are spent or ``episodes`` episodes have ended
+        (:mod:`hrlkit.core.protocol`); all randomness from ``seed``.
 
-        ``env`` is a TabularModel (compiled driver) or a Gymnasium env with Discrete spaces
+        ``world`` is a TabularModel (compiled driver) or a Gymnasium env with Discrete spaces
         (Python driver). With ``reset=False`` learning continues from the current ``Q``, and the
         schedules from the steps, episodes and visits counted so far.
         """
-        if not isinstance(steps, int | np.integer) or steps < 1:
-            raise ConfigError(f"steps={steps!r} must be a positive integer")
+        shape, n_steps, n_episodes, rng = check_learn(
+            type(self).__name__, world, steps, episodes, seed
+        )
         spec = self._spec()
-        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-        if isinstance(env, TabularModel):
-            shape = (env.n_states, env.n_actions)
-        else:
-            shape = check_discrete_env(env)
         if reset or self.Q is None or self.Q.shape != shape:
             self.Q = np.full(shape, float(self.q_init))
             self._visits = np.zeros(shape, dtype=np.int64)
             self._clock = np.zeros(2, dtype=np.int64)
-        driver = learn_compiled if isinstance(env, TabularModel) else learn_python
-        return driver(spec, env, self.Q, self._visits, self._clock, int(steps), rng)
+        driver = learn_compiled if isinstance(world, TabularModel) else learn_python
+        return driver(spec, world, self.Q, self._visits, self._clock, n_steps, rng, n_episodes)
 
     def greedy_policy(self) -> np.ndarray:
         """argmax_u Q(x, u) for every state (first maximum)."""
+        return np.argmax(self._learned_q(), axis=1)
+
+    def evaluate(
+        self,
+        world: Any,
+        episodes: int,
+        *,
+        seed: int | np.random.Generator,
+        max_steps: int = 10_000,
+    ) -> LearnResult:
+        """Run ``episodes`` episodes of the greedy policy (ties broken at random) on ``world``
+        without learning, each cut after ``max_steps`` steps; Q, the visits and the clock are
+        left as they are."""
+        shape, n_episodes, rng = check_evaluate(
+            type(self).__name__, world, episodes, seed, max_steps
+        )
+        Q = self._learned_q()
+        if Q.shape != shape:
+            raise ConfigError(
+                f"{type(self).__name__} learned on {Q.shape[0]} states and {Q.shape[1]} "
+                f"actions; this world has {shape[0]} and {shape[1]}"
+            )
+        spec = dataclasses.replace(self._spec(), exploration=Greedy().as_array())
+        driver = learn_compiled if isinstance(world, TabularModel) else learn_python
+        return driver(spec, world, Q, self._visits, self._clock, n_episodes * max_steps, rng,
+                      n_episodes, learn=False, max_steps=max_steps)  # fmt: skip
+
+    def _learned_q(self) -> np.ndarray:
         if self.Q is None:
-            raise ConfigError("the agent has not learned yet; call learn() first")
-        return np.argmax(self.Q, axis=1)
+            raise ConfigError(
+                f"{type(self).__name__} has not learned yet; call learn() first"
+            )
+        return self.Q
 
     def __repr__(self) -> str:
         fields = ", ".join(

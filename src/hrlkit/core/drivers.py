@@ -139,6 +139,7 @@ def learning_rate(alpha_p, visits, x, u, stack):
 # the template's constants; each copy of it made by flat_driver binds its own
 ALGORITHM = EXPLORATION = -1
 ALPHA_CONSTANT = EXPLORE_CONSTANT = DETERMINISTIC = PCG64 = False
+LEARN = True
 
 
 def _learn_template(
@@ -161,13 +162,15 @@ def _learn_template(
     replacing,
     cutoff,
     steps,
+    max_episodes,
     rng,
     out_return,
     out_length,
     out_terminated,
 ):
     """The flat driver's loop; :func:`flat_driver` compiles a copy per run configuration, with
-    ALGORITHM, EXPLORATION, ALPHA_CONSTANT, EXPLORE_CONSTANT, DETERMINISTIC and PCG64 bound."""
+    ALGORITHM, EXPLORATION, ALPHA_CONSTANT, EXPLORE_CONSTANT, DETERMINISTIC, PCG64 and LEARN
+    bound (LEARN False: the policy only, no update and no counter advanced)."""
     alpha_counter = int(alpha_p[4])
     explore_counter = int(explore_p[4])
     alpha_constant = alpha_p[1]
@@ -175,7 +178,7 @@ def _learn_template(
     t0, e0 = clock[0], clock[1]  # steps and episodes of earlier calls: schedules continue
     t = 0
     episode = 0
-    while t < steps:
+    while t < steps and episode < max_episodes:
         x = sample_index_with(init_cdf, init_cdf.shape[0], rng, PCG64)
         total = 0.0
         length = 0
@@ -200,24 +203,26 @@ def _learn_template(
             t += 1
             length += 1
             total += r
-            visits[x, u] += 1
-            if ALPHA_CONSTANT:
-                alpha = alpha_constant
-            else:
-                alpha = schedule_value(
-                    alpha_p, counter_value(alpha_counter, visits[x, u], e0 + episode, t0 + t - 1)
-                )
-            discount = 0.0 if ended else gamma
-            if ALGORITHM == Q_LEARNING:
-                q_update(Q, x, u, r, discount, x_next, alpha)
-            elif ALGORITHM == PENG:
-                peng_q_lambda_update(
-                    Q, tr, x, u, r, discount, x_next, alpha, gamma_lambda, replacing, cutoff
-                )
-            else:
-                watkins_q_lambda_update(
-                    Q, tr, x, u, r, discount, x_next, alpha, gamma_lambda, replacing, cutoff
-                )
+            if LEARN:
+                visits[x, u] += 1
+                if ALPHA_CONSTANT:
+                    alpha = alpha_constant
+                else:
+                    alpha = schedule_value(
+                        alpha_p,
+                        counter_value(alpha_counter, visits[x, u], e0 + episode, t0 + t - 1),
+                    )
+                discount = 0.0 if ended else gamma
+                if ALGORITHM == Q_LEARNING:
+                    q_update(Q, x, u, r, discount, x_next, alpha)
+                elif ALGORITHM == PENG:
+                    peng_q_lambda_update(
+                        Q, tr, x, u, r, discount, x_next, alpha, gamma_lambda, replacing, cutoff
+                    )
+                else:
+                    watkins_q_lambda_update(
+                        Q, tr, x, u, r, discount, x_next, alpha, gamma_lambda, replacing, cutoff
+                    )
             if ended or t >= steps or (max_episode_steps > 0 and length >= max_episode_steps):
                 break
             if not EXPLORE_CONSTANT:
@@ -225,7 +230,7 @@ def _learn_template(
                     explore_p, counter_value(explore_counter, 0, e0 + episode, t0 + t)
                 )
             u_next, greedy = select_any_action(Q[x_next], EXPLORATION, value, work, rng, PCG64)
-            if ALGORITHM == WATKINS and not greedy:
+            if LEARN and ALGORITHM == WATKINS and not greedy:
                 traces_clear(tr)
             x = x_next
             u = u_next
@@ -233,33 +238,35 @@ def _learn_template(
         out_length[episode] = length
         out_terminated[episode] = ended
         episode += 1
-    clock[0] += t
-    clock[1] += episode
+    if LEARN:
+        clock[0] += t
+        clock[1] += episode
     return episode
 
 
-_FLAT_DRIVERS: dict[tuple[int, int, bool, bool, bool, bool], Any] = {}
+_FLAT_DRIVERS: dict[tuple[int, int, bool, bool, bool, bool, bool], Any] = {}
 
 
 def flat_driver(
     algorithm: int, exploration: int, alpha_constant: bool, explore_constant: bool,
-    deterministic: bool, pcg64: bool,
+    deterministic: bool, pcg64: bool, learn: bool = True,
 ) -> Any:  # fmt: skip
     """The flat driver compiled for one run configuration (and cached on disk under its own
     name): the update rule and the exploration kind fixed, a constant α or exploration
     parameter read once instead of a schedule evaluated every step, on a model whose every
     (x, u) has one outcome the outcome's draw taken without searching its distribution, and
     for a PCG64 generator (:func:`~hrlkit.core.rng.is_inlinable`) every draw inlined with no
-    check of the generator.
+    check of the generator; with ``learn`` False the policy is run without learning.
 
     Every copy draws the same random numbers as every other for the same run, so that results
     do not depend on which copy runs them."""
-    key = (algorithm, exploration, alpha_constant, explore_constant, deterministic, pcg64)
+    key = (algorithm, exploration, alpha_constant, explore_constant, deterministic, pcg64, learn)
     if key not in _FLAT_DRIVERS:
         bound = dict(_learn_template.__globals__, ALGORITHM=algorithm, EXPLORATION=exploration,
                      ALPHA_CONSTANT=alpha_constant, EXPLORE_CONSTANT=explore_constant,
-                     DETERMINISTIC=deterministic, PCG64=pcg64)  # fmt: skip
-        name = "learn_flat_{}_{}_{}{}{}{}".format(algorithm, exploration, *map(int, key[2:]))
+                     DETERMINISTIC=deterministic, PCG64=pcg64, LEARN=learn)  # fmt: skip
+        name = "learn_flat_{}_{}_{}{}{}{}".format(algorithm, exploration, *map(int, key[2:6]))
+        name += "" if learn else "_greedy"
         copy = types.FunctionType(_learn_template.__code__, bound, name)
         copy.__qualname__ = name
         copy.__doc__ = _learn_template.__doc__
@@ -275,16 +282,26 @@ def learn_compiled(
     clock: np.ndarray,
     steps: int,
     rng: np.random.Generator,
+    episodes: int | None = None,
+    learn: bool = True,
+    max_steps: int | None = None,
 ) -> LearnResult:
-    """Run ``steps`` primitive steps of a flat learner on a TabularModel, in compiled code.
+    """Run a flat learner on a TabularModel in compiled code until ``steps`` primitive steps
+    are spent or ``episodes`` episodes have ended (if given), whichever is first.
 
     ``visits`` (updates per pair) and ``clock`` ([steps, episodes]) carry the schedules' counters
-    from earlier calls and are advanced in place."""
+    from earlier calls and are advanced in place. With ``learn`` False the policy of ``spec``'s
+    exploration runs without learning (Q, visits and clock untouched), each episode cut after
+    ``max_steps`` steps (and the model's own limit)."""
     next_state, cum, reward, terminated, n_outcomes, init_cdf = model.arrays()
     tr = Traces.empty(*Q.shape)
-    out_return = np.zeros(steps)
-    out_length = np.zeros(steps, dtype=np.int64)
-    out_terminated = np.zeros(steps, dtype=np.bool_)
+    n = steps if episodes is None else min(steps, episodes)
+    out_return = np.zeros(n)
+    out_length = np.zeros(n, dtype=np.int64)
+    out_terminated = np.zeros(n, dtype=np.bool_)
+    limit = model.max_episode_steps or 0
+    if max_steps is not None:
+        limit = max_steps if limit == 0 else min(limit, max_steps)
     start = time.perf_counter()
     driver = flat_driver(
         spec.algorithm,
@@ -293,15 +310,16 @@ def learn_compiled(
         spec.exploration[0] == 0.0,
         bool(np.all(n_outcomes <= 1)),
         is_inlinable(rng),
+        learn,
     )
-    n = driver(
+    done = driver(
         next_state,
         cum,
         reward,
         terminated,
         n_outcomes,
         init_cdf,
-        model.max_episode_steps or 0,
+        limit,
         Q,
         visits,
         clock,
@@ -314,15 +332,18 @@ def learn_compiled(
         spec.replacing,
         spec.trace_cutoff,
         steps,
+        n,
         rng,
         out_return,
         out_length,
         out_terminated,
     )
     seconds = time.perf_counter() - start
+    lengths = out_length[:done].copy()
     return LearnResult(
-        out_return[:n].copy(), out_length[:n].copy(), out_terminated[:n].copy(), steps, seconds
-    )
+        out_return[:done].copy(), lengths, out_terminated[:done].copy(), int(lengths.sum()),
+        seconds,
+    )  # fmt: skip
 
 
 def check_discrete_env(env: Any) -> tuple[int, int]:
@@ -349,17 +370,21 @@ def learn_python(
     clock: np.ndarray,
     steps: int,
     rng: np.random.Generator,
+    episodes: int | None = None,
+    learn: bool = True,
+    max_steps: int | None = None,
 ) -> LearnResult:
-    """Run ``steps`` steps of a flat learner on a Gymnasium env through ``env.step``.
+    """:func:`learn_compiled` on a Gymnasium env, through ``env.step``.
 
     Terminated episodes do not bootstrap; truncated ones (the env's TimeLimit) do. The env is
-    seeded once, from ``rng``, at the first reset. ``visits`` and ``clock`` as for
-    :func:`learn_compiled`.
+    seeded once, from ``rng``, at the first reset.
     """
     check_discrete_env(env)
     tr = Traces.empty(*Q.shape)
     valid = np.ones(Q.shape[1], dtype=np.bool_)
     alpha_counter, explore_counter = int(spec.alpha[4]), int(spec.exploration[4])
+    max_episodes = steps if episodes is None else episodes
+    cut = steps if max_steps is None else max_steps
     returns: list[float] = []
     lengths: list[int] = []
     ended_flags: list[bool] = []
@@ -368,7 +393,7 @@ def learn_python(
     t = 0
     episode = 0
     t0, e0 = int(clock[0]), int(clock[1])
-    while t < steps:
+    while t < steps and episode < max_episodes:
         x, _ = env.reset(seed=seed)
         seed = None
         x = int(x)
@@ -385,41 +410,44 @@ def learn_python(
             t += 1
             length += 1
             total += r
-            visits[x, u] += 1
-            alpha = schedule_value(
-                spec.alpha, counter_value(alpha_counter, visits[x, u], e0 + episode, t0 + t - 1)
-            )
-            discount = 0.0 if ended else spec.gamma
-            apply_update(
-                spec.algorithm,
-                Q,
-                tr,
-                x,
-                u,
-                r,
-                discount,
-                x_next,
-                alpha,
-                spec.gamma_lambda,
-                spec.replacing,
-                spec.trace_cutoff,
-            )
-            if ended or truncated or t >= steps:
+            if learn:
+                visits[x, u] += 1
+                alpha = schedule_value(
+                    spec.alpha,
+                    counter_value(alpha_counter, visits[x, u], e0 + episode, t0 + t - 1),
+                )
+                discount = 0.0 if ended else spec.gamma
+                apply_update(
+                    spec.algorithm,
+                    Q,
+                    tr,
+                    x,
+                    u,
+                    r,
+                    discount,
+                    x_next,
+                    alpha,
+                    spec.gamma_lambda,
+                    spec.replacing,
+                    spec.trace_cutoff,
+                )
+            if ended or truncated or t >= steps or length >= cut:
                 break
             n_explore = counter_value(explore_counter, 0, e0 + episode, t0 + t)
             u_next, greedy = select_action(Q[x_next], valid, spec.exploration, n_explore, rng)
-            if spec.algorithm == WATKINS and not greedy:
+            if learn and spec.algorithm == WATKINS and not greedy:
                 traces_clear(tr)
             x, u = x_next, u_next
         returns.append(total)
         lengths.append(length)
         ended_flags.append(bool(ended))
         episode += 1
-    clock += (t, episode)
+    if learn:
+        clock += (t, episode)
     return LearnResult(
         np.array(returns),
         np.array(lengths, dtype=np.int64),
         np.array(ended_flags, dtype=bool),
-        steps,
+        t,
         time.perf_counter() - start,
     )
