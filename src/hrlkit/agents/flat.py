@@ -153,9 +153,7 @@ class TabularLearner:
 
     def _learned_q(self) -> np.ndarray:
         if self.Q is None:
-            raise ConfigError(
-                f"{type(self).__name__} has not learned yet; call learn() first"
-            )
+            raise ConfigError(f"{type(self).__name__} has not learned yet; call learn() first")
         return self.Q
 
     def __repr__(self) -> str:

@@ -3,17 +3,24 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numba as nb
 import numpy as np
 
 from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value, learning_rate
+from hrlkit.core.drivers import (
+    HOT_LOOP,
+    LearnResult,
+    counter_value,
+    learning_rate,
+    with_step_limit,
+)
 from hrlkit.core.execution import Engine, engine
-from hrlkit.core.exploration import EpsilonGreedy, Exploration, select_action
+from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_action
 from hrlkit.core.model import TabularModel, check_discount, reachable_states
+from hrlkit.core.protocol import UNLIMITED_STEPS, check_evaluate, check_learn
 from hrlkit.core.schedules import Schedule
 from hrlkit.core.updates import intra_option_q_update, q_update
 from hrlkit.errors import ConfigError
@@ -68,46 +75,61 @@ class Option:
             )
 
 
-# algo = (Q, policy [O, S], beta [O, S], available [S, U], visits [S, U], alpha, explore,
-#         scalars[gamma]); Q is −∞ where an action cannot be initiated, ``available`` is what
-# the root may choose (the same, unless a subclass learns about options it does not run)
+class SMDPState(NamedTuple):
+    """What the SMDP and intra-option hooks share (the engine's ``algo``)."""
+
+    Q: np.ndarray  # float64 [S, A + O]: −∞ where a choice cannot be initiated
+    policy: np.ndarray  # int64 [O, S]: each option's primitive action
+    beta: np.ndarray  # float64 [O, S]: each option's termination probability
+    available: np.ndarray  # bool [S, A + O]: what the root may choose (the initiable choices,
+    # unless a subclass learns about options it does not run)
+    visits: np.ndarray  # int64 [S, A + O]: updates of each (x, u), for a per-visit α
+    alpha: np.ndarray  # the learning rate's Schedule array
+    explore: np.ndarray  # the root's exploration array
+    gamma: float
+    learn: bool  # False: run the policy without learning (evaluate)
+
+
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _choose(algo, node, x, stack, f, rng):
-    Q, policy, beta, available, visits, alpha_p, explore_p, scalars = algo
-    n_actions = Q.shape[1] - policy.shape[0]
-    if node == Q.shape[1]:  # the root chooses among primitives and available options
-        n = counter_value(int(explore_p[4]), 0, stack.clock[1], stack.clock[0])
-        u, _ = select_action(Q[x], available[x], explore_p, n, rng)
+    n_actions = algo.Q.shape[1] - algo.policy.shape[0]
+    if node == algo.Q.shape[1]:  # the root chooses among primitives and available options
+        n = counter_value(int(algo.explore[4]), 0, stack.clock[1], stack.clock[0])
+        u, _ = select_action(algo.Q[x], algo.available[x], algo.explore, n, rng)
+        if u < 0:
+            raise ConfigError(
+                "an episode reached a state where no action or option is available; add "
+                "primitives or an option that can start there"
+            )
         return u
-    return policy[node - n_actions, x]
+    return algo.policy[node - n_actions, x]
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _terminates(algo, node, x, stack, f, rng):
-    Q, policy, beta, available, visits, alpha_p, explore_p, scalars = algo
-    if node == Q.shape[1]:
+    if node == algo.Q.shape[1]:
         return False
-    return rng.random() < beta[node - (Q.shape[1] - policy.shape[0]), x]
+    return rng.random() < algo.beta[node - (algo.Q.shape[1] - algo.policy.shape[0]), x]
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _transition(algo, stack, f, child, r, discount, k, x_w, terminated, truncated):
-    Q, policy, beta, available, visits, alpha_p, explore_p, scalars = algo
-    if stack.node[f] == Q.shape[1]:
+    Q = algo.Q
+    if algo.learn and stack.node[f] == Q.shape[1]:
         x = stack.x_choice[f]
-        n_actions = Q.shape[1] - policy.shape[0]
+        n_actions = Q.shape[1] - algo.policy.shape[0]
         if truncated and child >= n_actions:
             # the episode was cut while the option ran: it would have carried on from x_w, so
             # bootstrap from U(x_w, o) = (1 − β)·Q(x_w, o) + β·max Q(x_w, ·) (SPS99 §6); not
             # from where it cannot continue (it may continue, but never start, there)
-            b = beta[child - n_actions, x_w]
+            b = algo.beta[child - n_actions, x_w]
             if b == 1.0 or Q[x_w, child] > -np.inf:
-                alpha = learning_rate(alpha_p, visits, x, child, stack)
-                intra_option_q_update(Q, x, child, r, scalars[0] ** k, b, x_w, alpha)
+                alpha = learning_rate(algo.alpha, algo.visits, x, child, stack)
+                intra_option_q_update(Q, x, child, r, algo.gamma**k, b, x_w, alpha)
             return r
-        alpha = learning_rate(alpha_p, visits, x, child, stack)
+        alpha = learning_rate(algo.alpha, algo.visits, x, child, stack)
         # SMDP Q-learning: r = Σ γ^i r_i over the k steps, bootstrap discount γ^k
-        q_update(Q, x, child, r, 0.0 if terminated else scalars[0] ** k, x_w, alpha)
+        q_update(Q, x, child, r, 0.0 if terminated else algo.gamma**k, x_w, alpha)
     return r
 
 
@@ -152,6 +174,7 @@ class SMDPQLearning:
         self.Q: np.ndarray | None = None
         self.visits: np.ndarray | None = None  # updates of each (x, u), for per-visit α
         self._clock = np.zeros(2, dtype=np.int64)  # [steps, episodes], kept by reset=False
+        self._available = np.zeros((0, 0), dtype=np.bool_)  # the root's choices, from learn
         check_alpha(alpha)
         check_discount(gamma)
         check_exploration(self.exploration)
@@ -166,58 +189,102 @@ class SMDPQLearning:
         """What the root may choose in each state: every action that can be initiated."""
         return initiation
 
-    def learn(
-        self,
-        model: TabularModel,
-        steps: int,
-        seed: int | np.random.Generator = 0,
-        reset: bool = True,
-        episodes: int | None = None,
-    ) -> LearnResult:
-        """Learn for ``steps`` primitive steps (or until ``episodes`` episodes have ended) on
-        ``model`` with the compiled engine. With ``reset=False`` learning continues from the
-        current ``Q``, and the schedules from the steps, episodes and visits counted so far."""
-        name = type(self).__name__
-        if not isinstance(model, TabularModel):
-            raise ConfigError(
-                f"{name} runs on a TabularModel; build one with TabularModel.from_gymnasium(...)"
-            )
-        if not isinstance(steps, int | np.integer) or steps < 1:
-            raise ConfigError(f"steps={steps!r} must be a positive integer")
-        if episodes is not None and (not isinstance(episodes, int | np.integer) or episodes < 1):
-            raise ConfigError(f"episodes={episodes!r} must be a positive integer or None")
-        S, A, n_opt = model.n_states, model.n_actions, len(self.options)
+    def _state(self, world: object, S: int, A: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(policy [O, S], beta [O, S], initiation [S, A + O]) of the options on ``world``;
+        ConfigError where an episode could find no choice (checked here on a TabularModel;
+        on an env, when an episode meets such a state)."""
+        n_opt = len(self.options)
         self._check_options(S, A)
-        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         policy = np.array([o.policy for o in self.options], dtype=np.int64).reshape(n_opt, S)
         beta = np.array([o.termination for o in self.options], dtype=np.float64).reshape(n_opt, S)
         initiation = np.zeros((S, A + n_opt), dtype=np.bool_)
         initiation[:, :A] = self.primitives
         for i, option in enumerate(self.options):
             initiation[:, A + i] = np.asarray(option.initiation, dtype=bool)
-        available = self._choice_set(initiation)
-        # a choice is needed only where an episode can be (not in terminal or unreachable states)
-        missing = ~available.any(axis=1) & reachable_states(model)
-        if missing.any():
-            x = int(np.argmax(missing))
-            raise ConfigError(
-                f"no action or option is available in state {x}, where an episode can be; "
-                "add primitives or an option that can start there"
-            )
+        if isinstance(world, TabularModel):
+            # a choice is needed only where an episode can be (not in terminal or unreachable
+            # states)
+            missing = ~self._choice_set(initiation).any(axis=1) & reachable_states(world)
+            if missing.any():
+                x = int(np.argmax(missing))
+                raise ConfigError(
+                    f"no action or option is available in state {x}, where an episode can be; "
+                    "add primitives or an option that can start there"
+                )
+        return policy, beta, initiation
+
+    def learn(
+        self,
+        world: Any,
+        steps: int | None = None,
+        *,
+        episodes: int | None = None,
+        seed: int | np.random.Generator,
+        reset: bool = True,
+    ) -> LearnResult:
+        """Learn until ``steps`` primitive steps are spent or ``episodes`` episodes have ended
+        (:mod:`hrlkit.core.protocol`), on a TabularModel or a Gymnasium env with Discrete
+        spaces. With ``reset=False`` learning continues from the current ``Q``, and the
+        schedules from the steps, episodes and visits counted so far."""
+        (S, A), n_steps, n_episodes, rng = check_learn(
+            type(self).__name__, world, steps, episodes, seed
+        )
+        policy, beta, initiation = self._state(world, S, A)
         if reset or self.Q is None or self.Q.shape != initiation.shape:
             self.Q = np.where(initiation, float(self.q_init), -np.inf)
             self.visits = np.zeros(initiation.shape, dtype=np.int64)
             self._clock = np.zeros(2, dtype=np.int64)
-        algo = (
+        self._available = self._choice_set(initiation)
+        algo = SMDPState(
             self.Q,
             policy,
             beta,
-            available,
+            self._available,
             self.visits,
             check_alpha(self.alpha).as_array(),
             self.exploration.as_array(),
-            np.array([float(self.gamma)]),
+            float(self.gamma),
+            True,
         )
-        return self._engine.learn(
-            model, algo, A + n_opt, float(self.gamma), steps, 4, rng, episodes, self._clock
+        root = A + len(self.options)
+        return self._engine.learn(world, algo, root, float(self.gamma), n_steps, 4, rng,
+                                  n_episodes, self._clock)  # fmt: skip
+
+    def greedy_policy(self) -> np.ndarray:
+        """The root's greedy choice in every state, int [S]: argmax Q(x, u) over the choices
+        available in x (first maximum; ids ≥ n_actions are options, n_actions + i the i-th);
+        0 where none is."""
+        return np.argmax(np.where(self._learned_available(), self.Q, -np.inf), axis=1)
+
+    def evaluate(
+        self,
+        world: Any,
+        episodes: int,
+        *,
+        seed: int | np.random.Generator,
+        max_steps: int = 10_000,
+    ) -> LearnResult:
+        """Run ``episodes`` episodes of the greedy policy (the root's greedy choice, ties broken
+        at random; options run to their termination) without learning, each cut after
+        ``max_steps`` primitive steps; Q, the visits and the clock are left as they are."""
+        (S, A), n_episodes, rng = check_evaluate(
+            type(self).__name__, world, episodes, seed, max_steps
         )
+        available = self._learned_available()
+        if available.shape != (S, A + len(self.options)):
+            raise ConfigError(
+                f"{type(self).__name__} learned on {available.shape[0]} states; this world "
+                f"has {S} states and {A} actions"
+            )
+        policy, beta, _ = self._state(world, S, A)
+        algo = SMDPState(self.Q, policy, beta, available, self.visits,
+                         check_alpha(self.alpha).as_array(), Greedy().as_array(),
+                         float(self.gamma), False)  # fmt: skip
+        limited = with_step_limit(world, max_steps)
+        return self._engine.learn(limited, algo, A + len(self.options), float(self.gamma),
+                                  UNLIMITED_STEPS, 4, rng, n_episodes)  # fmt: skip
+
+    def _learned_available(self) -> np.ndarray:
+        if self.Q is None:
+            raise ConfigError(f"{type(self).__name__} has not learned yet; call learn() first")
+        return self._available

@@ -12,6 +12,7 @@ results are bit-identical whichever copy runs (``scripts/flat_fingerprint.py``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import types
@@ -451,3 +452,18 @@ def learn_python(
         t,
         time.perf_counter() - start,
     )
+
+
+def with_step_limit(world: Any, max_steps: int) -> Any:
+    """``world`` (a TabularModel or a Gymnasium env) with its episodes truncated after at most
+    ``max_steps`` primitive steps, for an evaluation whose greedy policy may never end."""
+    from hrlkit.core.model import TabularModel
+
+    if isinstance(world, TabularModel):
+        limit = world.max_episode_steps
+        if limit is not None and limit <= max_steps:
+            return world
+        return dataclasses.replace(world, max_episode_steps=max_steps)
+    from gymnasium.wrappers import TimeLimit
+
+    return TimeLimit(world, max_episode_steps=max_steps)

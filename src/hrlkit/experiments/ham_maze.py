@@ -148,7 +148,7 @@ class HamMaze(Experiment):
         def value() -> float:  # the greedy policy's exact value of the start
             if task.system == "flat":
                 return float(policy_value(model, agent.greedy_policy(), config.gamma)[s0])
-            return float(induced.policy_values(agent.greedy_choices())[s0])
+            return float(induced.policy_values(agent.greedy_policy())[s0])
 
         return learning_curve(agent, model, checkpoints(config), rng, value)
 

@@ -143,7 +143,7 @@ class HamParr(Experiment):
         def value() -> float:  # the greedy policy's exact value of the start
             if task.system == "flat":
                 return float(flat_policy_value(model, agent.greedy_policy(), config.gamma)[s0])
-            return float(joint.start_value(joint.choices_from_table(agent.greedy_choices())))
+            return float(joint.start_value(joint.choices_from_table(agent.greedy_policy())))
 
         result = learning_curve(agent, model, checkpoints(config), rng, value)
         Q = agent.Q

@@ -31,7 +31,7 @@ and their choices c (−∞ past a choice point's last choice).
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numba as nb
 import numpy as np
@@ -39,10 +39,17 @@ import numpy as np
 from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.ham.machine import ACT, CHOOSE, HAM, STOP, CompiledHAM
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value, learning_rate
+from hrlkit.core.drivers import (
+    HOT_LOOP,
+    LearnResult,
+    counter_value,
+    learning_rate,
+    with_step_limit,
+)
 from hrlkit.core.execution import Engine, engine
-from hrlkit.core.exploration import EpsilonGreedy, Exploration, select_action
-from hrlkit.core.model import TabularModel, check_discount
+from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_action
+from hrlkit.core.model import check_discount
+from hrlkit.core.protocol import UNLIMITED_STEPS, check_evaluate, check_learn
 from hrlkit.core.schedules import Schedule
 from hrlkit.core.updates import q_update
 from hrlkit.errors import ConfigError
@@ -51,17 +58,41 @@ from hrlkit.errors import ConfigError
 # emitted, waiting for its transition
 ENTER, READY, EMITTED = 0, 1, 2
 
-# algo = (Q [S·E, C], valid [E, C], visits [S·E, C], kind, action, succ, callee, choice,
-#         targets, instance_start, cur [depth], phase [depth], pending [joint state, choice],
-#         acc [r_c, γ^τ], alpha_p, explore_p, scalars [γ], ints [n_actions, E])
+
+class HAMState(NamedTuple):
+    """What the HAMQ hooks share (the engine's ``algo``); the machine arrays are
+    :class:`~hrlkit.agents.ham.machine.CompiledHAM`'s."""
+
+    Q: np.ndarray  # float64 [S·E, C]: Q[s·E + e, c]
+    valid: np.ndarray  # bool [E, C]: the choices of each choice point
+    visits: np.ndarray  # int64 [S·E, C]: updates of each entry, for a per-visit α
+    kind: np.ndarray
+    action: np.ndarray
+    succ: np.ndarray
+    callee: np.ndarray
+    choice: np.ndarray
+    targets: np.ndarray
+    instance_start: np.ndarray
+    cur: np.ndarray  # int64 [depth]: each frame's machine node
+    phase: np.ndarray  # int64 [depth]: ENTER, READY or EMITTED
+    pending: np.ndarray  # int64 [2]: the pending choice's (joint state, choice); choice −1: none
+    acc: np.ndarray  # float64 [2]: its r_c and γ^τ so far
+    alpha: np.ndarray  # the learning rate's Schedule array
+    explore: np.ndarray  # the exploration array
+    gamma: float
+    n_actions: int
+    n_choice_points: int
+    learn: bool  # False: run the greedy policy without learning (evaluate)
 
 
 @nb.njit(cache=True, inline="always")
-def _back_up(Q, visits, alpha_p, pending, acc, stack, bootstrap, j_next):
+def _back_up(algo, stack, bootstrap, j_next):
     """Finish the pending choice's update (bootstrap: γ^τ, or 0 at the episode's end)."""
+    pending = algo.pending
     if pending[1] >= 0:
-        alpha = learning_rate(alpha_p, visits, pending[0], pending[1], stack)
-        q_update(Q, pending[0], pending[1], acc[0], bootstrap, j_next, alpha)
+        if algo.learn:
+            alpha = learning_rate(algo.alpha, algo.visits, pending[0], pending[1], stack)
+            q_update(algo.Q, pending[0], pending[1], algo.acc[0], bootstrap, j_next, alpha)
         pending[1] = -1
 
 
@@ -69,25 +100,24 @@ def _back_up(Q, visits, alpha_p, pending, acc, stack, bootstrap, j_next):
 def _settle(algo, x, stack, f, rng):
     """Run frame f's machine to its next Act or Call (True) or Stop (False), choosing and
     learning at every Choose state on the way."""
-    (Q, valid, visits, kind, action, succ, callee, choice, targets, instance_start, cur, phase,
-     pending, acc, alpha_p, explore_p, scalars, ints) = algo  # fmt: skip
+    cur, phase, kind, pending, acc = algo.cur, algo.phase, algo.kind, algo.pending, algo.acc
     if phase[f] == READY:
         return True
     if phase[f] == EMITTED:
-        cur[f] = succ[cur[f], x]
+        cur[f] = algo.succ[cur[f], x]
         phase[f] = ENTER
-    E = ints[1]
+    E = algo.n_choice_points
     while kind[cur[f]] == CHOOSE:
-        e = choice[cur[f]]
+        e = algo.choice[cur[f]]
         j = x * E + e
-        _back_up(Q, visits, alpha_p, pending, acc, stack, acc[1], j)
-        n = counter_value(int(explore_p[4]), 0, stack.clock[1], stack.clock[0])
-        c, _ = select_action(Q[j], valid[e], explore_p, n, rng)
+        _back_up(algo, stack, acc[1], j)
+        n = counter_value(int(algo.explore[4]), 0, stack.clock[1], stack.clock[0])
+        c, _ = select_action(algo.Q[j], algo.valid[e], algo.explore, n, rng)
         pending[0] = j
         pending[1] = c
         acc[0] = 0.0
         acc[1] = 1.0
-        cur[f] = targets[e, c]
+        cur[f] = algo.targets[e, c]
     if kind[cur[f]] == STOP:
         return False
     phase[f] = READY
@@ -96,44 +126,39 @@ def _settle(algo, x, stack, f, rng):
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _choose(algo, node, x, stack, f, rng):
-    (Q, valid, visits, kind, action, succ, callee, choice, targets, instance_start, cur, phase,
-     pending, acc, alpha_p, explore_p, scalars, ints) = algo  # fmt: skip
-    A = ints[0]
+    A = algo.n_actions
     if stack.k[f] == 0:  # the frame has just been pushed (the root: a new episode)
-        cur[f] = instance_start[node - A]
-        phase[f] = ENTER
+        algo.cur[f] = algo.instance_start[node - A]
+        algo.phase[f] = ENTER
         if f == 0:
-            pending[1] = -1
+            algo.pending[1] = -1
     _settle(algo, x, stack, f, rng)  # cannot stop here: every machine takes a step first
-    phase[f] = EMITTED
-    n = cur[f]
-    if kind[n] == ACT:
-        return action[n, x]
-    return A + callee[n]
+    algo.phase[f] = EMITTED
+    n = algo.cur[f]
+    if algo.kind[n] == ACT:
+        return algo.action[n, x]
+    return A + algo.callee[n]
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _terminates(algo, node, x, stack, f, rng):
-    (Q, valid, visits, kind, action, succ, callee, choice, targets, instance_start, cur, phase,
-     pending, acc, alpha_p, explore_p, scalars, ints) = algo  # fmt: skip
     if _settle(algo, x, stack, f, rng):
         return False
     if f == 0:  # the root machine stops: the episode ends, nothing follows the last choice
-        _back_up(Q, visits, alpha_p, pending, acc, stack, 0.0, 0)
+        _back_up(algo, stack, 0.0, 0)
     return True
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _transition(algo, stack, f, child, r, discount, k, x_w, terminated, truncated):
-    (Q, valid, visits, kind, action, succ, callee, choice, targets, instance_start, cur, phase,
-     pending, acc, alpha_p, explore_p, scalars, ints) = algo  # fmt: skip
-    if child < ints[0]:  # one primitive step: r_c += γ^τ·r, τ += 1
+    if child < algo.n_actions:  # one primitive step: r_c += γ^τ·r, τ += 1
+        acc = algo.acc
         acc[0] += acc[1] * r
-        acc[1] *= scalars[0]
+        acc[1] *= algo.gamma
         if terminated:
-            _back_up(Q, visits, alpha_p, pending, acc, stack, 0.0, 0)
+            _back_up(algo, stack, 0.0, 0)
         elif truncated:
-            pending[1] = -1
+            algo.pending[1] = -1
     return r
 
 
@@ -175,30 +200,25 @@ class HAMQLearning:
         self.Q: np.ndarray | None = None  # [S, E, C]
         self.visits: np.ndarray | None = None
         self._clock = np.zeros(2, dtype=np.int64)  # [steps, episodes], kept by reset=False
+        self._n_actions = 0
         check_alpha(alpha)
         check_discount(gamma)
         check_exploration(self.exploration)
 
     def learn(
         self,
-        model: TabularModel,
-        steps: int,
-        seed: int | np.random.Generator = 0,
-        reset: bool = True,
+        world: Any,
+        steps: int | None = None,
+        *,
         episodes: int | None = None,
+        seed: int | np.random.Generator,
+        reset: bool = True,
     ) -> LearnResult:
-        """Learn for ``steps`` primitive steps (or until ``episodes`` episodes have ended) on
-        ``model``. With ``reset=False`` learning continues from the current ``Q``, and the
+        """Learn until ``steps`` primitive steps are spent or ``episodes`` episodes have ended
+        (:mod:`hrlkit.core.protocol`), on a TabularModel or a Gymnasium env with Discrete
+        spaces. With ``reset=False`` learning continues from the current ``Q``, and the
         schedules from the steps, episodes and visits counted so far."""
-        if not isinstance(model, TabularModel):
-            raise ConfigError(
-                "HAMQLearning runs on a TabularModel; build one with TabularModel.from_gymnasium"
-            )
-        if not isinstance(steps, int | np.integer) or steps < 1:
-            raise ConfigError(f"steps={steps!r} must be a positive integer")
-        if episodes is not None and (not isinstance(episodes, int | np.integer) or episodes < 1):
-            raise ConfigError(f"episodes={episodes!r} must be a positive integer or None")
-        S, A = model.n_states, model.n_actions
+        (S, A), n_steps, n_episodes, rng = check_learn("HAMQLearning", world, steps, episodes, seed)
         h = self.compiled
         if reset or h is None or h.action.shape[1] != S or h.action.max() >= A:
             self.compiled = self.ham.compile(S, A)  # evaluates the HAM's functions over 0..S-1
@@ -211,10 +231,18 @@ class HAMQLearning:
             self.Q = np.where(np.broadcast_to(valid, (S, E, C)), float(self.q_init), -np.inf)
             self.visits = np.zeros((S, E, C), dtype=np.int64)
             self._clock = np.zeros(2, dtype=np.int64)
-        depth = h.depth
-        algo = (
+        self._n_actions = A
+        algo = self._algo(self.exploration, True)
+        return self._engine.learn(world, algo, A, float(self.gamma), n_steps, h.depth, rng,
+                                  n_episodes, self._clock)  # fmt: skip
+
+    def _algo(self, exploration: Exploration, learn: bool) -> HAMState:
+        h = self.compiled
+        assert h is not None and self.Q is not None and self.visits is not None
+        S, E, C = self.Q.shape
+        return HAMState(
             self.Q.reshape(S * E, C),
-            valid,
+            np.arange(C)[None, :] < h.n_choices[:, None],
             self.visits.reshape(S * E, C),
             h.kind,
             h.action,
@@ -223,21 +251,47 @@ class HAMQLearning:
             h.choice,
             h.targets,
             h.instance_start,
-            np.zeros(depth, np.int64),
-            np.zeros(depth, np.int64),
+            np.zeros(h.depth, np.int64),
+            np.zeros(h.depth, np.int64),
             np.array([0, -1], np.int64),
             np.array([0.0, 1.0]),
             check_alpha(self.alpha).as_array(),
-            self.exploration.as_array(),
-            np.array([float(self.gamma)]),
-            np.array([A, E], np.int64),
+            exploration.as_array(),
+            float(self.gamma),
+            self._n_actions,
+            E,
+            learn,
         )
-        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-        return self._engine.learn(model, algo, A, float(self.gamma), steps, depth, rng, episodes,
-                                  self._clock)  # fmt: skip
 
-    def greedy_choices(self) -> np.ndarray:
-        """argmax_c Q[s, e, c], shape [S, E] (ties to the lowest choice)."""
+    def greedy_policy(self) -> np.ndarray:
+        """The greedy choice at every joint state: argmax_c Q[s, e, c] over choice point e's
+        choices, int [S, E] (ties to the lowest choice; e indexes
+        ``compiled.choice_nodes``)."""
         if self.Q is None:
             raise ConfigError("HAMQLearning has not learned yet; call learn() first")
         return np.argmax(self.Q, axis=2)
+
+    def evaluate(
+        self,
+        world: Any,
+        episodes: int,
+        *,
+        seed: int | np.random.Generator,
+        max_steps: int = 10_000,
+    ) -> LearnResult:
+        """Run ``episodes`` episodes of the HAM with the greedy choice at every choice point
+        (ties broken at random) without learning, each cut after ``max_steps`` primitive steps;
+        Q, the visits and the clock are left as they are."""
+        (S, A), n_episodes, rng = check_evaluate("HAMQLearning", world, episodes, seed, max_steps)
+        if self.Q is None:
+            raise ConfigError("HAMQLearning has not learned yet; call learn() first")
+        if (self.Q.shape[0], self._n_actions) != (S, A):
+            raise ConfigError(
+                f"HAMQLearning learned on {self.Q.shape[0]} states and {self._n_actions} "
+                f"actions; this world has {S} and {A}"
+            )
+        assert self.compiled is not None
+        algo = self._algo(Greedy(), False)
+        limited = with_step_limit(world, max_steps)
+        return self._engine.learn(limited, algo, A, float(self.gamma), UNLIMITED_STEPS,
+                                  self.compiled.depth, rng, n_episodes)  # fmt: skip

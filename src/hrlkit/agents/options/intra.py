@@ -31,10 +31,12 @@ def _transition(algo, stack, f, child, r, discount, k, x_w, terminated, truncate
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _on_step(algo, stack, depth, x, a, r, x_next, terminated, rng):
     """Update Q(x, a) and Q(x, o) for every option o with π_o(x) = a that can start in x."""
-    Q, policy, beta, available, visits, alpha_p, explore_p, scalars = algo
+    if not algo.learn:
+        return
+    Q, policy, beta, visits, alpha_p = algo.Q, algo.policy, algo.beta, algo.visits, algo.alpha
     n_opt = policy.shape[0]
     A = Q.shape[1] - n_opt
-    discount = 0.0 if terminated else scalars[0]
+    discount = 0.0 if terminated else algo.gamma
     if Q[x, a] > -np.inf:  # a primitive action is the option with β ≡ 1
         q_update(Q, x, a, r, discount, x_next, learning_rate(alpha_p, visits, x, a, stack))
     for o in range(n_opt):
