@@ -57,11 +57,11 @@ elif name == "hexq":
 if name.startswith("nql_"):
     from hrlkit.experiments.animat import AnimatConfig, _agent, _env
     cfg, system = AnimatConfig(), name[4:]
-    _agent(cfg, system).learn(_env(cfg), 1, np.random.default_rng(1))
+    _agent(cfg, system).learn(_env(cfg), episodes=1, seed=1)
     agent = _agent(cfg, system)
     start = time.thread_time()
-    agent.learn(_env(cfg), steps, np.random.default_rng(0))
-    rate = agent.steps / (time.thread_time() - start)
+    result = agent.learn(_env(cfg), episodes=steps, seed=0)
+    rate = result.steps / (time.thread_time() - start)
 else:
     make().learn(model, 1000, seed=1)
     agent = make()

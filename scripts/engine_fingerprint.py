@@ -104,7 +104,8 @@ def nql_runs(trials: int) -> None:
     for system in ("hierarchical", "hierarchical_improved", "flat"):
         for seed in (0, 1):
             agent = _agent(config, system)
-            history = agent.learn(_env(config), trials, np.random.default_rng(seed))
+            result = agent.learn(_env(config), episodes=trials, seed=np.random.default_rng(seed))
+            history = result.trials
             summary = np.array([(t.behaviour, t.start, t.steps, t.reached) for t in history],
                                dtype=np.int64)  # fmt: skip
             arrays = [*agent.state, summary]

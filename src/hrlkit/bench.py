@@ -321,10 +321,9 @@ _NQL_PROBE = """
 import json, sys, numpy as np
 from hrlkit.experiments.animat import AnimatConfig, _agent, _env
 cfg = AnimatConfig()
-_agent(cfg, sys.argv[1]).learn(_env(cfg), 1, np.random.default_rng(1))  # compile or load first
-agent = _agent(cfg, sys.argv[1])
-agent.learn(_env(cfg), int(sys.argv[2]), np.random.default_rng(0))
-print(json.dumps({"steps": agent.steps, "seconds": agent.seconds}))
+_agent(cfg, sys.argv[1]).learn(_env(cfg), episodes=1, seed=1)  # compile or load first
+result = _agent(cfg, sys.argv[1]).learn(_env(cfg), episodes=int(sys.argv[2]), seed=0)
+print(json.dumps({"steps": result.steps, "seconds": result.seconds}))
 """
 
 

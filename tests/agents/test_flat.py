@@ -176,7 +176,7 @@ def test_bad_hyperparameters(make, match):
 
 def test_non_discrete_env_is_rejected():
     with pytest.raises(SpaceError, match="Discrete"):
-        QLearning().learn(gym.make("CartPole-v1"), steps=10)
+        QLearning().learn(gym.make("CartPole-v1"), steps=10, seed=0)
 
 
 def test_nan_reward_from_env_is_rejected():
@@ -186,7 +186,7 @@ def test_nan_reward_from_env_is_rejected():
             return obs, float("nan"), term, trunc, info
 
     with pytest.raises(hrlkit.ModelError, match="finite"):
-        QLearning().learn(NaNReward(gym.make("FrozenLake-v1")), steps=10)
+        QLearning().learn(NaNReward(gym.make("FrozenLake-v1")), steps=10, seed=0)
 
 
 def _two_armed() -> TabularModel:

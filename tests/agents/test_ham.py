@@ -356,6 +356,8 @@ def test_bad_arguments():
     with pytest.raises(ConfigError, match="is not a HAM"):
         HAMQLearning("ham")
     with pytest.raises(ConfigError, match="no Choose state"):
-        HAMQLearning(HAM([_m("root", {"a": Act(0, "a")})], "root")).learn(_corridor(), steps=10)
+        HAMQLearning(HAM([_m("root", {"a": Act(0, "a")})], "root")).learn(
+            _corridor(), steps=10, seed=0
+        )
     with pytest.raises(ConfigError, match="steps"):
-        HAMQLearning(_every_action()).learn(_corridor(), steps=0)
+        HAMQLearning(_every_action()).learn(_corridor(), steps=0, seed=0)

@@ -12,14 +12,14 @@ from hrlkit.errors import ConfigError
 def _learn(trials=120, seed=0, **kw):
     env = AnimatWorld()
     agent = NestedQ(**kw)
-    history = agent.learn(env, trials, np.random.default_rng(seed))
+    history = agent.learn(env, episodes=trials, seed=seed).trials
     return env, agent, history
 
 
 def test_gradient_map_by_hand_and_emergence_at_t1():
     env = AnimatWorld()
     agent = NestedQ(beta=0.3, t1=0.4)
-    agent.learn(env, 1, np.random.default_rng(0))
+    agent.learn(env, episodes=1, seed=0)
     st = agent.state
     st.m[:] = 0
     st.is_feature[:] = False
@@ -42,7 +42,7 @@ def test_gradient_map_by_hand_and_emergence_at_t1():
 def test_occurrence_by_hand_and_emergence_at_t2():
     env = AnimatWorld()
     agent = NestedQ(delta=1.0, lam=0.5, t2=1.4)
-    agent.learn(env, 1, np.random.default_rng(0))
+    agent.learn(env, episodes=1, seed=0)
     st = agent.state
     st.c[:] = 0
     st.is_feature[:] = False
@@ -66,7 +66,7 @@ def test_occurrence_by_hand_and_emergence_at_t2():
 def test_every_visit_counts_each_visit():
     env = AnimatWorld()
     agent = NestedQ(occurrence_count="every_visit", lam=0.5, t2=100)
-    agent.learn(env, 1, np.random.default_rng(0))
+    agent.learn(env, episodes=1, seed=0)
     st = agent.state
     st.c[:] = 0
     st.visits[:] = 0

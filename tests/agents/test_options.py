@@ -165,14 +165,20 @@ def test_inconsistent_options_are_refused(rooms):
     n = model.n_states
     leaky = Option(np.eye(n, dtype=bool)[0], np.zeros(n, np.int64), np.zeros(n), "leaky")
     with pytest.raises(ConfigError, match=r"leaky.*β\(x\) < 1\} ⊆ I"):
-        IntraOptionQLearning([leaky]).learn(model, steps=10)
-    SMDPQLearning([leaky]).learn(model, steps=10)  # SMDP learning does not need it
+        IntraOptionQLearning([leaky]).learn(model, steps=10, seed=0)
+    SMDPQLearning([leaky]).learn(model, steps=10, seed=0)  # SMDP learning does not need it
     with pytest.raises(ConfigError, match="integer"):
-        SMDPQLearning([Option(np.ones(n, bool), np.zeros(n), np.ones(n))]).learn(model, steps=1)
+        SMDPQLearning([Option(np.ones(n, bool), np.zeros(n), np.ones(n))]).learn(
+            model, steps=1, seed=0
+        )
     with pytest.raises(ConfigError, match="boolean mask"):
-        SMDPQLearning([Option(np.full(n, 2), np.zeros(n, int), np.ones(n))]).learn(model, steps=1)
+        SMDPQLearning([Option(np.full(n, 2), np.zeros(n, int), np.ones(n))]).learn(
+            model, steps=1, seed=0
+        )
     with pytest.raises(ConfigError, match="shape"):
-        SMDPQLearning([Option(np.ones(3, bool), np.zeros(n, int), np.ones(n))]).learn(model, 1)
+        SMDPQLearning([Option(np.ones(3, bool), np.zeros(n, int), np.ones(n))]).learn(
+            model, 1, seed=0
+        )
     with pytest.raises(ConfigError, match="primitives=True"):
         IntraOptionQLearning(options, primitives=False, execute_options=False)
     with pytest.raises(ConfigError, match="besides the target"):

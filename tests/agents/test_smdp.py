@@ -55,11 +55,11 @@ def test_bad_options():
     n = 6
     with pytest.raises(ConfigError, match="empty initiation"):
         SMDPQLearning([Option(np.zeros(n, bool), np.ones(n, np.int64), np.ones(n))]).learn(
-            _corridor(), steps=10
+            _corridor(), steps=10, seed=0
         )
     with pytest.raises(ConfigError, match=r"\[0, 1\]"):
         SMDPQLearning([Option(np.ones(n, bool), np.ones(n, np.int64), np.full(n, 2.0))]).learn(
-            _corridor(), steps=10
+            _corridor(), steps=10, seed=0
         )
 
 
@@ -145,4 +145,4 @@ def test_options_only_need_no_option_where_no_episode_can_be():
     assert agent.Q[0, 2] == pytest.approx(0.9 ** (n - 2))
     only_start = Option(np.eye(n, dtype=bool)[0], np.ones(n, np.int64), np.ones(n), "step")
     with pytest.raises(ConfigError, match="no action or option is available in state 1, where"):
-        SMDPQLearning([only_start], primitives=False).learn(m, steps=10)
+        SMDPQLearning([only_start], primitives=False).learn(m, steps=10, seed=0)

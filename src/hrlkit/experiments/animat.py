@@ -365,7 +365,13 @@ class AnimatExperiment(Experiment):
             if checkpoint is not None:
                 checkpoint.progress(trial.trial + 1, cfg.trials)
 
-        agent.learn(env, cfg.trials, rng, on_trial=on_trial, max_trial_steps=cfg.max_trial_steps)
+        result = agent.learn(
+            env,
+            episodes=cfg.trials,
+            seed=rng,
+            on_trial=on_trial,
+            max_trial_steps=cfg.max_trial_steps,
+        )
         features = [
             {
                 "behaviour": _name(N_PRIMITIVES + f["feature"]),
@@ -389,9 +395,9 @@ class AnimatExperiment(Experiment):
             "q_change": rec.q_change(agent),
             "greedy_behaviour_share": rec.greedy_share,
         }
-        steps_per_s = agent.steps / agent.seconds if agent.seconds > 0 else 0.0
+        steps_per_s = result.steps / result.seconds if result.seconds > 0 else 0.0
         return TaskResult(
-            metrics, data, {"engine_seconds": agent.seconds, "steps_per_s": steps_per_s}
+            metrics, data, {"engine_seconds": result.seconds, "steps_per_s": steps_per_s}
         )
 
     def prepare(self, config: ExperimentConfig) -> None:
@@ -402,7 +408,7 @@ class AnimatExperiment(Experiment):
         # termination rule is the config's, the same for every system)
         kinds = {s == "hierarchical_improved": s for s in cfg.systems}
         for system in kinds.values():
-            _agent(cfg, system).learn(_env(cfg), 1, np.random.default_rng(0), max_trial_steps=10)
+            _agent(cfg, system).learn(_env(cfg), episodes=1, seed=0, max_trial_steps=10)
 
     def summarize(self, config: ExperimentConfig, results: dict[str, TaskResult]) -> dict[str, Any]:
         cfg = _cfg(config)

@@ -48,7 +48,9 @@ from hrlkit.agents.nql.state import (
     allocate,
     grow,
 )
+from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import EPISODE_ROOT_DONE, CallStack, engine
+from hrlkit.core.protocol import check_evaluate, check_learn
 from hrlkit.errors import ConfigError
 
 
@@ -67,6 +69,15 @@ class Trial:
     dq: np.ndarray = field(default_factory=lambda: np.zeros(0))
     trace: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
     end: int = -1
+    env_return: float = 0.0  # the env's undiscounted return over the trial
+
+
+@dataclass
+class NQLResult(LearnResult):
+    """A :class:`~hrlkit.core.drivers.LearnResult` with one :class:`Trial` per trial
+    (``terminated``: the trial reached its goal)."""
+
+    trials: list[Trial] = field(default_factory=list)
 
 
 NESTED_TERMINATION = ("outermost", "innermost")
@@ -214,6 +225,8 @@ class NestedQ:
         self.capacity = capacity
         self._check()
         self.state: NQLState | None = None
+        self._trial = 0  # trials run so far (the next trial's index), kept by reset=False
+        self._recent: list[tuple[bool, int]] = []  # (reached, steps) of the last trials
 
     def _check(self) -> None:
         positive = {
@@ -295,38 +308,47 @@ class NestedQ:
     def learn(
         self,
         env: Any,
-        trials: int,
-        rng: np.random.Generator,
+        steps: int | None = None,
+        *,
+        episodes: int | None = None,
+        seed: int | np.random.Generator,
+        reset: bool = True,
         on_trial: Callable[[Trial, NestedQ], None] | None = None,
         max_trial_steps: int = 300,
-    ) -> list[Trial]:
-        """Run ``trials`` trials on an :class:`~hrlkit.envs.animat.AnimatWorld` (or any env with
-        ``set_trial``, ``tabular_model`` and ``goal_reward``), compiled; one Trial per trial.
+    ) -> NQLResult:
+        """Run trials (the protocol's episodes, :mod:`hrlkit.core.protocol`) on an
+        :class:`~hrlkit.envs.animat.AnimatWorld` (or any env with ``set_trial``,
+        ``tabular_model`` and ``goal_reward``), compiled, until ``steps`` primitive steps are
+        spent or ``episodes`` trials have run; one :class:`Trial` per trial in the result.
 
         Before each trial the world is brought to that trial (scheduled events) and, if it
         changed, re-read as a TabularModel; the trial is one engine episode truncated after
-        ``max_trial_steps`` primitive steps. ``on_trial`` sees each Trial and the learner.
+        ``max_trial_steps`` primitive steps (or where the step budget runs out). It counts as
+        terminated when its goal is reached. ``on_trial`` sees each Trial and the learner. With
+        ``reset=False`` learning continues: the behaviours, their tables and the trial counter.
         """
-        world_env = getattr(env, "unwrapped", env)
-        if not hasattr(world_env, "tabular_model"):
-            raise ConfigError("NestedQ.learn needs an AnimatWorld-like env with tabular_model()")
-        if not isinstance(rng, np.random.Generator):
-            raise ConfigError("rng must be a numpy.random.Generator (np.random.default_rng(seed))")
-        if trials < 1 or max_trial_steps < 1:
-            raise ConfigError("trials and max_trial_steps must be positive integers")
-        S = int(world_env.observation_space.n)
-        A = int(world_env.action_space.n)
-        st = allocate(S, A, self.capacity, self._params(world_env.goal_reward))
-        self.state = st
+        (S, A), n_steps, n_episodes, rng = check_learn("NestedQ", env, steps, episodes, seed)
+        world_env = self._animat(env)
+        if isinstance(max_trial_steps, bool) or not isinstance(max_trial_steps, int | np.integer):
+            raise ConfigError(f"max_trial_steps={max_trial_steps!r} must be a positive integer")
+        if max_trial_steps < 1:
+            raise ConfigError(f"max_trial_steps={max_trial_steps!r} must be a positive integer")
+        st = self.state
+        if reset or st is None or st.Q.shape[1] != S or st.Q.shape[2] - st.capacity != A:
+            st = allocate(S, A, self.capacity, self._params(world_env.goal_reward))
+            self.state = st
+            self._trial = 0
+            self._recent = []
         version = None
         world = None
         out_r, out_len, out_status = np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.int64)
         history: list[Trial] = []
         stack = CallStack.empty(st.capacity + 2)
-        self.seconds = 0.0
-        self.steps = 0
+        seconds = 0.0
+        used = 0
         run, bound = None, None
-        for t in range(trials):
+        while used < n_steps and (n_episodes is None or len(history) < n_episodes):
+            t = self._trial
             world_env.set_trial(t)
             if world_env.version != version:
                 version = world_env.version
@@ -349,7 +371,7 @@ class NestedQ:
                 1.0,  # a behaviour's r_LOW is the plain sum of its r_TOTAL (Eq. 10)
                 max_trial_steps,
                 1,
-                max_trial_steps,
+                min(max_trial_steps, n_steps - used),
                 stack,
                 rng,
                 out_r,
@@ -362,9 +384,9 @@ class NestedQ:
                 run = _ENGINES[bool(self.interrupt), self.nested_termination].specialise(*args)
                 bound = (id(world), id(st), id(stack))
             start = time.perf_counter()
-            _, steps = run(*args)
-            self.seconds += time.perf_counter() - start
-            self.steps += int(steps)
+            _, trial_steps = run(*args)
+            seconds += time.perf_counter() - start
+            used += int(trial_steps)
             reached = bool(out_status[0] == EPISODE_ROOT_DONE)
             top = int(stack.child[0])
             history.append(
@@ -383,24 +405,109 @@ class NestedQ:
                     dq=st.dq.copy(),
                     trace=st.trace[: st.ints[TRACE_N]].copy(),
                     end=int(st.ints[LAST_X]),
+                    env_return=float(out_r[0]),
                 )
             )
-            hooks.end_trial(st, self._counted(history))
+            self._trial = t + 1
+            self._recent.append((reached, int(out_len[0])))
+            del self._recent[: -max(self.gate_window, 1)]
+            hooks.end_trial(st, self._counted())
             if on_trial is not None:
                 on_trial(history[-1], self)
-        return history
+        return NQLResult(
+            np.array([tr.env_return for tr in history]),
+            np.array([tr.steps for tr in history], dtype=np.int64),
+            np.array([tr.reached for tr in history], dtype=bool),
+            used,
+            seconds,
+            history,
+        )
 
-    def _counted(self, history: list[Trial]) -> bool:
-        """The success gate of the occurrence criterion (see the class docstring)."""
+    def _animat(self, env: Any) -> Any:
+        """The AnimatWorld under ``env``'s wrappers; ConfigError for any other env."""
+        world_env = getattr(env, "unwrapped", env)
+        if not all(hasattr(world_env, a) for a in ("set_trial", "tabular_model", "goal_reward")):
+            raise ConfigError(
+                f"NestedQ runs on an AnimatWorld-like env (set_trial, tabular_model, "
+                f"goal_reward), not on {type(world_env).__name__}: its top level ends a trial on "
+                "the world's goal reward and the world changes between trials"
+            )
+        return world_env
+
+    def greedy_policy(self) -> np.ndarray:
+        """Each behaviour's greedy choice when the top level invokes it, int [S, behaviours]:
+        column b is argmax_u Q_b(x, u) over the choices b can select there (the primitive
+        actions and, when hierarchical, the other behaviours, ids n_actions + i; Eq. 15 without
+        its exploration term, the set of :func:`~hrlkit.agents.nql.hooks.selectable_max`),
+        first maximum. The top level itself has no values: it picks a goal behaviour at
+        random."""
+        st = self.state
+        if st is None:
+            raise ConfigError("NestedQ has not learned yet; call learn() first")
+        n, cap = st.n_behaviours, st.capacity
+        A = st.Q.shape[2] - cap
+        Q = st.Q[:n, :, : A + n].copy()
+        if not self.hierarchical:
+            Q[:, :, A:] = -np.inf
+        Q[np.arange(n), :, A + np.arange(n)] = -np.inf  # a behaviour never selects itself
+        return np.argmax(Q, axis=2).T.astype(np.int64)
+
+    def evaluate(
+        self,
+        env: Any,
+        episodes: int,
+        *,
+        seed: int | np.random.Generator,
+        max_steps: int = 10_000,
+    ) -> NQLResult:
+        """Run ``episodes`` trials of what has been learned, without learning: the world as at
+        the next trial, every behaviour choosing greedily (Eq. 15 without E_inv, ties at
+        random), no value updated and no feature emerging; each trial cut after ``max_steps``
+        primitive steps. The learner's state is left as it is (this runs on a copy)."""
+        (S, A), n_episodes, rng = check_evaluate("NestedQ", env, episodes, seed, max_steps)
+        if self.state is None:
+            raise ConfigError("NestedQ has not learned yet; call learn() first")
+        if self.state.Q.shape[1] != S:
+            raise ConfigError(
+                f"NestedQ learned on {self.state.Q.shape[1]} states; this env has {S}"
+            )
+        world_env = self._animat(env)
+        st = NQLState(*(a.copy() for a in self.state))
+        for i in (ALPHA, K_INV, K_OTHER):  # no update, no exploration term
+            st.params[i] = 0.0
+        st.params[T1] = np.inf  # no feature emerges
+        st.params[INTRA] = 0.0
+        world_env.set_trial(self._trial)
+        world = world_env.tabular_model(targets="").arrays()
+        stack = CallStack.empty(st.capacity + 2)
+        out_r = np.zeros(1)
+        out_len, out_status = np.zeros(1, np.int64), np.zeros(1, np.int64)
+        returns, lengths, reached = [], [], []
+        start = time.perf_counter()
+        engine_ = _ENGINES[bool(self.interrupt), self.nested_termination]
+        for _ in range(n_episodes):
+            st.ints[HAS_PREV] = 0
+            st.ints[TRACE_N] = 0
+            st.floats[LAST_R] = np.nan
+            engine_(world, st, A + st.capacity, A, 1.0, max_steps, 1, max_steps, stack, rng,
+                    out_r, out_len, out_status)  # fmt: skip
+            returns.append(float(out_r[0]))
+            lengths.append(int(out_len[0]))
+            reached.append(bool(out_status[0] == EPISODE_ROOT_DONE))
+        return NQLResult(np.array(returns), np.array(lengths, dtype=np.int64),
+                         np.array(reached, dtype=bool), int(sum(lengths)),
+                         time.perf_counter() - start, [])  # fmt: skip
+
+    def _counted(self) -> bool:
+        """The success gate of the occurrence criterion (see the class docstring), over the
+        last ``gate_window`` trials."""
         w = self.gate_window
         if w == 0:
             return True
-        if len(history) < w:
+        if len(self._recent) < w:
             return False
-        last = history[-w:]
-        return (
-            all(tr.reached for tr in last) and np.mean([tr.steps for tr in last]) <= self.gate_steps
-        )
+        last = self._recent[-w:]
+        return all(r for r, _ in last) and np.mean([n for _, n in last]) <= self.gate_steps
 
     def features(self) -> list[dict[str, Any]]:
         """The emerged features in order: behaviour index, cell, criterion, discovery trial."""
