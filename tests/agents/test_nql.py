@@ -368,3 +368,66 @@ def test_new_options_are_checked():
         NestedQ(refresh_clock="global")
     with pytest.raises(ConfigError, match=r"nested_termination='nearest'.*outermost, innermost"):
         NestedQ(nested_termination="nearest")
+
+
+# --- the agent protocol: trials as episodes, continuing, evaluating without learning ---
+
+
+def test_learning_in_two_calls_is_learning_in_one():
+    """reset=False continues the behaviours, the tables, the trial counter and the success
+    gate: 25 + 15 trials from one Generator are the 40 trials of one call."""
+    one = NestedQ().learn(AnimatWorld(), episodes=40, seed=np.random.default_rng(3))
+    agent = NestedQ()
+    rng = np.random.default_rng(3)
+    first = agent.learn(AnimatWorld(), episodes=25, seed=rng)
+    second = agent.learn(AnimatWorld(), episodes=15, seed=rng, reset=False)
+    assert [t.trial for t in second.trials] == list(range(25, 40))
+    assert np.array_equal(np.concatenate([first.lengths, second.lengths]), one.lengths)
+    assert np.array_equal(np.concatenate([first.returns, second.returns]), one.returns)
+    assert first.steps + second.steps == one.steps == int(one.lengths.sum())
+
+
+def test_the_step_budget_cuts_the_last_trial():
+    result = NestedQ().learn(AnimatWorld(), 1_000, seed=0)
+    assert result.steps == 1_000 and result.lengths[-1] <= 300
+    assert len(result.trials) == result.episodes
+
+
+def test_evaluate_learns_nothing_and_later_learning_is_unchanged():
+    env = AnimatWorld()
+    agent, reference = NestedQ(), NestedQ()
+    agent.learn(env, episodes=40, seed=1)
+    reference.learn(AnimatWorld(), episodes=40, seed=1)
+    before = [a.copy() for a in agent.state]
+    result = agent.evaluate(env, 3, seed=5, max_steps=200)
+    assert result.episodes == 3 and (result.lengths <= 200).all()
+    assert all(np.array_equal(a, b) for a, b in zip(before, agent.state, strict=True))
+    a = agent.learn(env, episodes=10, seed=2, reset=False)
+    b = reference.learn(AnimatWorld(), episodes=10, seed=2, reset=False)
+    assert np.array_equal(a.lengths, b.lengths) and np.array_equal(a.returns, b.returns)
+    assert all(np.array_equal(x, y) for x, y in zip(agent.state, reference.state, strict=True))
+
+
+def test_greedy_policy_is_each_behaviours_choice_among_what_it_can_select():
+    _, agent, _ = _learn(trials=60)
+    st = agent.state
+    policy = agent.greedy_policy()
+    n = st.n_behaviours
+    assert n >= 2 and policy.shape == (_cells(), n)
+    for b in range(n):
+        assert (policy[:, b] != A5 + b).all()  # never itself
+        q = st.Q[b, np.arange(_cells()), policy[:, b]]
+        assert np.isfinite(q).all()
+
+
+def _cells():
+    """The animat world's cells."""
+    return AnimatWorld().observation_space.n
+
+
+def test_nestedq_refuses_an_env_that_is_not_an_animat_world():
+    import gymnasium as gym
+
+    with pytest.raises(ConfigError, match="AnimatWorld") as err:
+        NestedQ().learn(gym.make("FrozenLake-v1"), 10, seed=0)
+    assert "\n" not in str(err.value)
