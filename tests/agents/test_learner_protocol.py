@@ -128,11 +128,12 @@ def test_the_root_greedy_choice_ranges_over_what_it_may_choose() -> None:
     agent.Q[:, 2] += 10.0
     assert (agent.greedy_policy() < 2).all()
     assert (agent.evaluate(_corridor(), 2, seed=0).lengths == N - 1).all()
-    # an option is the greedy choice where it is the only one that can start
-    start_only = Option(np.eye(N, dtype=bool)[0], np.ones(N, np.int64), np.eye(N)[N - 1], "go")
-    smdp = SMDPQLearning([start_only], 0.5, 0.9, EPS, primitives=False)
+    # options only: where the better option cannot start, the greedy choice is the other
+    left = Option(np.arange(N) > 0, np.zeros(N, np.int64), np.eye(N)[0], "left")
+    smdp = SMDPQLearning([_right(), left], 0.5, 0.9, EPS, primitives=False)
     smdp.learn(_corridor(), 200, seed=0)
-    assert smdp.greedy_policy()[0] == 2
+    smdp.Q[:, 3] += 10.0
+    assert smdp.greedy_policy()[0] == 2 and (smdp.greedy_policy()[1:] == 3).all()
 
 
 def test_hamq_greedy_policy_is_per_joint_state() -> None:
