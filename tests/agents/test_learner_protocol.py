@@ -12,6 +12,7 @@ import pytest
 from gymnasium.wrappers import TimeLimit
 
 from hrlkit import (
+    ConfigError,
     EpsilonGreedy,
     HAMQLearning,
     IntraOptionQLearning,
@@ -149,3 +150,13 @@ def test_flat_learners_run_the_episode_budget_on_the_env_too() -> None:
     result = QLearning().learn(env, episodes=7, seed=0)
     assert result.episodes == 7 and result.steps == int(result.lengths.sum())
     assert QLearning().learn(env, 5, episodes=100, seed=0).steps == 5
+
+
+def test_a_state_with_no_choice_is_a_one_line_error_on_an_env_too() -> None:
+    """On a model the missing choice is found before learning; on an env, when an episode
+    meets it."""
+    late = Option(np.arange(N) > 0, np.ones(N, np.int64), np.eye(N)[N - 1], "late")
+    for world in (_world("model"), _world("env")):
+        with pytest.raises(ConfigError, match="no action or option is available") as err:
+            SMDPQLearning([late], primitives=False).learn(world, 50, seed=0)
+        assert "\n" not in str(err.value)
