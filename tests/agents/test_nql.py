@@ -425,9 +425,16 @@ def _cells():
     return AnimatWorld().observation_space.n
 
 
-def test_nestedq_refuses_an_env_that_is_not_an_animat_world():
-    import gymnasium as gym
+def test_nestedq_runs_on_any_discrete_env_features_from_the_reward_it_sees():
+    """On an env that is not an AnimatWorld (stepped from Python): the goal of a corridor,
+    where the reward rises, emerges as a gradient feature, and the run is a function of the
+    seed."""
+    from tests.agents.test_learner_protocol import Corridor, N
 
-    with pytest.raises(ConfigError, match="AnimatWorld") as err:
-        NestedQ().learn(gym.make("FrozenLake-v1"), 10, seed=0)
-    assert "\n" not in str(err.value)
+    runs = [NestedQ().learn(Corridor(), episodes=12, seed=0, max_trial_steps=60) for _ in "ab"]
+    assert np.array_equal(runs[0].lengths, runs[1].lengths) and runs[0].episodes == 12
+    assert runs[0].terminated.any() and runs[0].steps == int(runs[0].lengths.sum())
+    agent = NestedQ()
+    agent.learn(Corridor(), episodes=12, seed=0, max_trial_steps=60)
+    assert {(f["cell"], f["criterion"]) for f in agent.features()} == {(N - 1, "gradient")}
+    assert agent.evaluate(Corridor(), 2, seed=0, max_steps=40).episodes == 2

@@ -49,7 +49,14 @@ from hrlkit.agents.nql.state import (
     grow,
 )
 from hrlkit.core.drivers import LearnResult
-from hrlkit.core.execution import EPISODE_ROOT_DONE, CallStack, engine
+from hrlkit.core.execution import (
+    EPISODE_ROOT_DONE,
+    EPISODE_TERMINATED,
+    EPISODE_TRUNCATED,
+    CallStack,
+    EnvWorld,
+    engine,
+)
 from hrlkit.core.protocol import check_evaluate, check_learn
 from hrlkit.errors import ConfigError
 
@@ -316,15 +323,22 @@ class NestedQ:
         on_trial: Callable[[Trial, NestedQ], None] | None = None,
         max_trial_steps: int = 300,
     ) -> NQLResult:
-        """Run trials (the protocol's episodes, :mod:`hrlkit.core.protocol`) on an
-        :class:`~hrlkit.envs.animat.AnimatWorld` (or any env with ``set_trial``,
-        ``tabular_model`` and ``goal_reward``), compiled, until ``steps`` primitive steps are
-        spent or ``episodes`` trials have run; one :class:`Trial` per trial in the result.
+        """Run trials (the protocol's episodes, :mod:`hrlkit.core.protocol`) until ``steps``
+        primitive steps are spent or ``episodes`` trials have run; one :class:`Trial` per trial
+        in the result. Each trial is one engine episode, truncated after ``max_trial_steps``
+        primitive steps (or where the step budget runs out); it is ``terminated`` in the result
+        unless it was cut.
 
-        Before each trial the world is brought to that trial (scheduled events) and, if it
-        changed, re-read as a TabularModel; the trial is one engine episode truncated after
-        ``max_trial_steps`` primitive steps (or where the step budget runs out). It counts as
-        terminated when its goal is reached. ``on_trial`` sees each Trial and the learner. With
+        On an :class:`~hrlkit.envs.animat.AnimatWorld` (or any env with ``set_trial``,
+        ``tabular_model`` and ``goal_reward``) the trials run compiled: before each the world
+        is brought to that trial (scheduled events) and, if it changed, re-read as a
+        TabularModel that never terminates (the top level ends a trial on its goal; while it
+        wanders, on the goal reward). On any other Gymnasium env with Discrete spaces the env
+        is stepped from Python (seeded once from ``seed``, at the first reset) with the same
+        hooks: features still emerge from the reward the agent observes (Eqs. 1–7), a trial
+        also ends where the env terminates, and a wandering top level ends only there.
+
+        ``on_trial`` sees each Trial and the learner. With
         ``reset=False`` learning continues: the behaviours, their tables and the trial counter.
         """
         (S, A), n_steps, n_episodes, rng = check_learn("NestedQ", env, steps, episodes, seed)
@@ -335,24 +349,29 @@ class NestedQ:
             raise ConfigError(f"max_trial_steps={max_trial_steps!r} must be a positive integer")
         st = self.state
         if reset or st is None or st.Q.shape[1] != S or st.Q.shape[2] - st.capacity != A:
-            st = allocate(S, A, self.capacity, self._params(world_env.goal_reward))
+            goal_reward = np.nan if world_env is None else world_env.goal_reward
+            st = allocate(S, A, self.capacity, self._params(goal_reward))
             self.state = st
             self._trial = 0
             self._recent = []
         version = None
-        world = None
+        # an AnimatWorld's arrays, re-read when it changes; any other env, stepped from Python
+        # and seeded once from rng
+        world: Any = None if world_env is not None else EnvWorld(env, int(rng.integers(2**63)))
         out_r, out_len, out_status = np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.int64)
         history: list[Trial] = []
+        ended: list[bool] = []  # the trial ended before it was cut
         stack = CallStack.empty(st.capacity + 2)
         seconds = 0.0
         used = 0
         run, bound = None, None
         while used < n_steps and (n_episodes is None or len(history) < n_episodes):
             t = self._trial
-            world_env.set_trial(t)
-            if world_env.version != version:
-                version = world_env.version
-                world = world_env.tabular_model(targets="").arrays()
+            if world_env is not None:
+                world_env.set_trial(t)
+                if world_env.version != version:
+                    version = world_env.version
+                    world = world_env.tabular_model(targets="").arrays()
             if st.ints[NEED_GROW] or st.n_behaviours >= st.capacity - 1:
                 st = grow(st)
                 self.state = st
@@ -381,14 +400,25 @@ class NestedQ:
             if run is None or bound != (id(world), id(st), id(stack)):
                 # the argument types never change; the objects only when the tables grow or
                 # the world changes (the dispatch this skips costs as much as a short trial)
-                run = _ENGINES[bool(self.interrupt), self.nested_termination].specialise(*args)
+                engine_ = _ENGINES[bool(self.interrupt), self.nested_termination]
+                if world_env is None:
+                    run = engine_.python_driver(st, stack, rng)
+                else:
+                    run = engine_.specialise(*args)
                 bound = (id(world), id(st), id(stack))
             start = time.perf_counter()
             _, trial_steps = run(*args)
             seconds += time.perf_counter() - start
             used += int(trial_steps)
-            reached = bool(out_status[0] == EPISODE_ROOT_DONE)
             top = int(stack.child[0])
+            # the top level's goal is reached where it ends, or where the env ends the episode
+            # on entering the goal behaviour's feature (a goal that is terminal in the env)
+            reached = bool(out_status[0] == EPISODE_ROOT_DONE) or bool(
+                out_status[0] == EPISODE_TERMINATED
+                and top >= A
+                and st.ints[LAST_X] == st.feature[top - A]
+            )
+            ended.append(bool(out_status[0] != EPISODE_TRUNCATED))
             history.append(
                 Trial(
                     trial=t,
@@ -417,22 +447,20 @@ class NestedQ:
         return NQLResult(
             np.array([tr.env_return for tr in history]),
             np.array([tr.steps for tr in history], dtype=np.int64),
-            np.array([tr.reached for tr in history], dtype=bool),
+            np.array(ended, dtype=bool),
             used,
             seconds,
             history,
         )
 
-    def _animat(self, env: Any) -> Any:
-        """The AnimatWorld under ``env``'s wrappers; ConfigError for any other env."""
+    @staticmethod
+    def _animat(env: Any) -> Any:
+        """The AnimatWorld under ``env``'s wrappers (any env with ``set_trial``,
+        ``tabular_model`` and ``goal_reward``), or None for any other env."""
         world_env = getattr(env, "unwrapped", env)
-        if not all(hasattr(world_env, a) for a in ("set_trial", "tabular_model", "goal_reward")):
-            raise ConfigError(
-                f"NestedQ runs on an AnimatWorld-like env (set_trial, tabular_model, "
-                f"goal_reward), not on {type(world_env).__name__}: its top level ends a trial on "
-                "the world's goal reward and the world changes between trials"
-            )
-        return world_env
+        if all(hasattr(world_env, a) for a in ("set_trial", "tabular_model", "goal_reward")):
+            return world_env
+        return None
 
     def greedy_policy(self) -> np.ndarray:
         """Each behaviour's greedy choice when the top level invokes it, int [S, behaviours]:
@@ -472,17 +500,20 @@ class NestedQ:
                 f"NestedQ learned on {self.state.Q.shape[1]} states; this env has {S}"
             )
         world_env = self._animat(env)
+        if world_env is None:
+            world = EnvWorld(env, int(rng.integers(2**63)))
+        else:
+            world_env.set_trial(self._trial)
+            world = world_env.tabular_model(targets="").arrays()
         st = NQLState(*(a.copy() for a in self.state))
         for i in (ALPHA, K_INV, K_OTHER):  # no update, no exploration term
             st.params[i] = 0.0
         st.params[T1] = np.inf  # no feature emerges
         st.params[INTRA] = 0.0
-        world_env.set_trial(self._trial)
-        world = world_env.tabular_model(targets="").arrays()
         stack = CallStack.empty(st.capacity + 2)
         out_r = np.zeros(1)
         out_len, out_status = np.zeros(1, np.int64), np.zeros(1, np.int64)
-        returns, lengths, reached = [], [], []
+        returns, lengths, ended = [], [], []
         start = time.perf_counter()
         engine_ = _ENGINES[bool(self.interrupt), self.nested_termination]
         for _ in range(n_episodes):
@@ -493,9 +524,9 @@ class NestedQ:
                     out_r, out_len, out_status)  # fmt: skip
             returns.append(float(out_r[0]))
             lengths.append(int(out_len[0]))
-            reached.append(bool(out_status[0] == EPISODE_ROOT_DONE))
+            ended.append(bool(out_status[0] != EPISODE_TRUNCATED))
         return NQLResult(np.array(returns), np.array(lengths, dtype=np.int64),
-                         np.array(reached, dtype=bool), int(sum(lengths)),
+                         np.array(ended, dtype=bool), int(sum(lengths)),
                          time.perf_counter() - start, [])  # fmt: skip
 
     def _counted(self) -> bool:
