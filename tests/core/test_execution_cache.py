@@ -16,7 +16,7 @@ for name in sys.argv[1:]:
         opt = hrlkit.Option(np.ones(n, bool), np.ones(n, np.int64), np.full(n, 0.5))
         hrlkit.SMDPQLearning([opt]).learn(m, steps=500, seed=0)
     else:
-        _agent(AnimatConfig(), name).learn(_env(AnimatConfig()), 2, np.random.default_rng(0))
+        _agent(AnimatConfig(), name).learn(_env(AnimatConfig()), episodes=2, seed=0)
 print("ok")
 """
 

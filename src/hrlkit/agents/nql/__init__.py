@@ -1,5 +1,5 @@
 """Nested Q-learning with emergent behaviours (Digney 1998)."""
 
-from hrlkit.agents.nql.agent import NestedQ, Trial
+from hrlkit.agents.nql.agent import NestedQ, NQLResult, Trial
 
-__all__ = ["NestedQ", "Trial"]
+__all__ = ["NQLResult", "NestedQ", "Trial"]
