@@ -45,7 +45,7 @@ def main(steps: int = 2_000_000, rounds: int = 5) -> None:
         out = (np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.bool_))
         args = (*arrays, model.max_episode_steps, Q, np.zeros((S, A), np.int64),
                 np.zeros(2, np.int64), Traces.empty(S, A), np.zeros(A), spec.alpha,
-                spec.exploration, GAMMA, 0.0, False, 0.0, n, np.random.default_rng(seed),
+                spec.exploration, GAMMA, 0.0, False, 0.0, n, n, np.random.default_rng(seed),
                 *out)  # fmt: skip
         start = time.thread_time()
         driver(*args)

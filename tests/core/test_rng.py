@@ -54,7 +54,7 @@ def test_every_flat_copy_gives_the_general_result(algorithm):
             *arrays, model.max_episode_steps, Q, np.zeros(Q.shape, np.int64),
             np.zeros(2, np.int64), Traces.empty(*Q.shape), np.zeros(6),
             spec.alpha, spec.exploration, spec.gamma, spec.gamma_lambda, False, 1e-10, 20_000,
-            np.random.default_rng(3), *out,
+            20_000, np.random.default_rng(3), *out,
         )  # fmt: skip
         results.append((Q, out[0][:n]))
     np.testing.assert_array_equal(results[0][0], results[1][0])
