@@ -12,14 +12,14 @@ from hrlkit.errors import ConfigError
 def _learn(trials=120, seed=0, **kw):
     env = AnimatWorld()
     agent = NestedQ(**kw)
-    history = agent.learn(env, trials, np.random.default_rng(seed))
+    history = agent.learn(env, episodes=trials, seed=seed).trials
     return env, agent, history
 
 
 def test_gradient_map_by_hand_and_emergence_at_t1():
     env = AnimatWorld()
     agent = NestedQ(beta=0.3, t1=0.4)
-    agent.learn(env, 1, np.random.default_rng(0))
+    agent.learn(env, episodes=1, seed=0)
     st = agent.state
     st.m[:] = 0
     st.is_feature[:] = False
@@ -42,7 +42,7 @@ def test_gradient_map_by_hand_and_emergence_at_t1():
 def test_occurrence_by_hand_and_emergence_at_t2():
     env = AnimatWorld()
     agent = NestedQ(delta=1.0, lam=0.5, t2=1.4)
-    agent.learn(env, 1, np.random.default_rng(0))
+    agent.learn(env, episodes=1, seed=0)
     st = agent.state
     st.c[:] = 0
     st.is_feature[:] = False
@@ -66,7 +66,7 @@ def test_occurrence_by_hand_and_emergence_at_t2():
 def test_every_visit_counts_each_visit():
     env = AnimatWorld()
     agent = NestedQ(occurrence_count="every_visit", lam=0.5, t2=100)
-    agent.learn(env, 1, np.random.default_rng(0))
+    agent.learn(env, episodes=1, seed=0)
     st = agent.state
     st.c[:] = 0
     st.visits[:] = 0
@@ -368,3 +368,73 @@ def test_new_options_are_checked():
         NestedQ(refresh_clock="global")
     with pytest.raises(ConfigError, match=r"nested_termination='nearest'.*outermost, innermost"):
         NestedQ(nested_termination="nearest")
+
+
+# --- the agent protocol: trials as episodes, continuing, evaluating without learning ---
+
+
+def test_learning_in_two_calls_is_learning_in_one():
+    """reset=False continues the behaviours, the tables, the trial counter and the success
+    gate: 25 + 15 trials from one Generator are the 40 trials of one call."""
+    one = NestedQ().learn(AnimatWorld(), episodes=40, seed=np.random.default_rng(3))
+    agent = NestedQ()
+    rng = np.random.default_rng(3)
+    first = agent.learn(AnimatWorld(), episodes=25, seed=rng)
+    second = agent.learn(AnimatWorld(), episodes=15, seed=rng, reset=False)
+    assert [t.trial for t in second.trials] == list(range(25, 40))
+    assert np.array_equal(np.concatenate([first.lengths, second.lengths]), one.lengths)
+    assert np.array_equal(np.concatenate([first.returns, second.returns]), one.returns)
+    assert first.steps + second.steps == one.steps == int(one.lengths.sum())
+
+
+def test_the_step_budget_cuts_the_last_trial():
+    result = NestedQ().learn(AnimatWorld(), 1_000, seed=0)
+    assert result.steps == 1_000 and result.lengths[-1] <= 300
+    assert len(result.trials) == result.episodes
+
+
+def test_evaluate_learns_nothing_and_later_learning_is_unchanged():
+    env = AnimatWorld()
+    agent, reference = NestedQ(), NestedQ()
+    agent.learn(env, episodes=40, seed=1)
+    reference.learn(AnimatWorld(), episodes=40, seed=1)
+    before = [a.copy() for a in agent.state]
+    result = agent.evaluate(env, 3, seed=5, max_steps=200)
+    assert result.episodes == 3 and (result.lengths <= 200).all()
+    assert all(np.array_equal(a, b) for a, b in zip(before, agent.state, strict=True))
+    a = agent.learn(env, episodes=10, seed=2, reset=False)
+    b = reference.learn(AnimatWorld(), episodes=10, seed=2, reset=False)
+    assert np.array_equal(a.lengths, b.lengths) and np.array_equal(a.returns, b.returns)
+    assert all(np.array_equal(x, y) for x, y in zip(agent.state, reference.state, strict=True))
+
+
+def test_greedy_policy_is_each_behaviours_choice_among_what_it_can_select():
+    _, agent, _ = _learn(trials=60)
+    st = agent.state
+    policy = agent.greedy_policy()
+    n = st.n_behaviours
+    assert n >= 2 and policy.shape == (_cells(), n)
+    for b in range(n):
+        assert (policy[:, b] != A5 + b).all()  # never itself
+        q = st.Q[b, np.arange(_cells()), policy[:, b]]
+        assert np.isfinite(q).all()
+
+
+def _cells():
+    """The animat world's cells."""
+    return AnimatWorld().observation_space.n
+
+
+def test_nestedq_runs_on_any_discrete_env_features_from_the_reward_it_sees():
+    """On an env that is not an AnimatWorld (stepped from Python): the goal of a corridor,
+    where the reward rises, emerges as a gradient feature, and the run is a function of the
+    seed."""
+    from tests.agents.test_learner_protocol import Corridor, N
+
+    runs = [NestedQ().learn(Corridor(), episodes=12, seed=0, max_trial_steps=60) for _ in "ab"]
+    assert np.array_equal(runs[0].lengths, runs[1].lengths) and runs[0].episodes == 12
+    assert runs[0].terminated.any() and runs[0].steps == int(runs[0].lengths.sum())
+    agent = NestedQ()
+    agent.learn(Corridor(), episodes=12, seed=0, max_trial_steps=60)
+    assert {(f["cell"], f["criterion"]) for f in agent.features()} == {(N - 1, "gradient")}
+    assert agent.evaluate(Corridor(), 2, seed=0, max_steps=40).episodes == 2

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hrlkit.core.drivers import HOT_LOOP
+from hrlkit.core.kernels import HOT_LOOP
 from hrlkit.core.execution import CallStack, EnvWorld, engine
 from hrlkit.core.model import TabularModel, value_iteration
 from hrlkit.envs.tabular import TableEnv
