@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hrlkit.core.kernels import HOT_LOOP
 from hrlkit.core.execution import CallStack, EnvWorld, engine
+from hrlkit.core.kernels import HOT_LOOP
 from hrlkit.core.model import TabularModel, value_iteration
 from hrlkit.envs.tabular import TableEnv
 from hrlkit.errors import ConfigError, ModelError, SpaceError
