@@ -14,7 +14,7 @@ from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value, learning_r
 from hrlkit.core.execution import Engine, engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, select_action
 from hrlkit.core.model import TabularModel, check_discount, reachable_states
-from hrlkit.core.schedules import Schedule
+from hrlkit.core.schedules import COUNTER, Schedule
 from hrlkit.core.updates import intra_option_q_update, q_update
 from hrlkit.errors import ConfigError
 
@@ -76,7 +76,7 @@ def _choose(algo, node, x, stack, f, rng):
     Q, policy, beta, available, visits, alpha_p, explore_p, scalars = algo
     n_actions = Q.shape[1] - policy.shape[0]
     if node == Q.shape[1]:  # the root chooses among primitives and available options
-        n = counter_value(int(explore_p[4]), 0, stack.clock[1], stack.clock[0])
+        n = counter_value(int(explore_p[COUNTER]), 0, stack.clock[1], stack.clock[0])
         u, _ = select_action(Q[x], available[x], explore_p, n, rng)
         return u
     return policy[node - n_actions, x]

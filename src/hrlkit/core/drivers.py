@@ -22,9 +22,9 @@ import numba as nb
 import numpy as np
 
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.exploration import select_action, select_any_action
+from hrlkit.core.exploration import EXPLORATION_KIND, select_action, select_any_action
 from hrlkit.core.rng import draw, is_inlinable
-from hrlkit.core.schedules import PER_EPISODE, PER_VISIT, schedule_value
+from hrlkit.core.schedules import COUNTER, KIND, PER_EPISODE, PER_VISIT, START, schedule_value
 from hrlkit.core.updates import (
     Traces,
     peng_q_lambda_update,
@@ -128,7 +128,7 @@ def learning_rate(alpha_p, visits, x, u, stack):
     """α for an update of (x, u) by a learner on the engine (``stack``'s clock), counting this
     update in ``visits`` when α is per visit. Per step, n is the index of the step just taken
     (the engine has already counted it), as in the flat drivers."""
-    counter = int(alpha_p[4])
+    counter = int(alpha_p[COUNTER])
     if counter == PER_VISIT:
         visits[x, u] += 1
     return schedule_value(
@@ -168,10 +168,10 @@ def _learn_template(
 ):
     """The flat driver's loop; :func:`flat_driver` compiles a copy per run configuration, with
     ALGORITHM, EXPLORATION, ALPHA_CONSTANT, EXPLORE_CONSTANT, DETERMINISTIC and PCG64 bound."""
-    alpha_counter = int(alpha_p[4])
-    explore_counter = int(explore_p[4])
-    alpha_constant = alpha_p[1]
-    explore_constant = explore_p[1]
+    alpha_counter = int(alpha_p[COUNTER])
+    explore_counter = int(explore_p[COUNTER])
+    alpha_constant = alpha_p[START]
+    explore_constant = explore_p[START]
     t0, e0 = clock[0], clock[1]  # steps and episodes of earlier calls: schedules continue
     t = 0
     episode = 0
@@ -288,9 +288,9 @@ def learn_compiled(
     start = time.perf_counter()
     driver = flat_driver(
         spec.algorithm,
-        int(spec.exploration[5]),
-        spec.alpha[0] == 0.0,
-        spec.exploration[0] == 0.0,
+        int(spec.exploration[EXPLORATION_KIND]),
+        spec.alpha[KIND] == 0.0,
+        spec.exploration[KIND] == 0.0,
         bool(np.all(n_outcomes <= 1)),
         is_inlinable(rng),
     )
@@ -359,7 +359,7 @@ def learn_python(
     check_discrete_env(env)
     tr = Traces.empty(*Q.shape)
     valid = np.ones(Q.shape[1], dtype=np.bool_)
-    alpha_counter, explore_counter = int(spec.alpha[4]), int(spec.exploration[4])
+    alpha_counter, explore_counter = int(spec.alpha[COUNTER]), int(spec.exploration[COUNTER])
     returns: list[float] = []
     lengths: list[int] = []
     ended_flags: list[bool] = []

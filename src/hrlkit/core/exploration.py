@@ -14,10 +14,12 @@ import numpy as np
 
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
 from hrlkit.core.rng import draw, uniform
-from hrlkit.core.schedules import Schedule, as_schedule, schedule_value
+from hrlkit.core.schedules import SCHEDULE_SIZE, Schedule, as_schedule, schedule_value
 from hrlkit.errors import ConfigError
 
 GREEDY, EPSILON_GREEDY, BOLTZMANN = 0, 1, 2
+# the slot of the exploration's kind in its array form, after its schedule's slots
+EXPLORATION_KIND = SCHEDULE_SIZE
 
 
 class Exploration:
@@ -27,7 +29,8 @@ class Exploration:
     schedule: Schedule
 
     def as_array(self) -> np.ndarray:
-        """[schedule (5 values), kind] as the compiled code reads it."""
+        """[schedule (its slots, :data:`~hrlkit.core.schedules.KIND` …), kind (slot
+        :data:`EXPLORATION_KIND`)] as the compiled code reads it."""
         return np.concatenate((self.schedule.as_array(), [float(self.kind)]))
 
 
@@ -134,7 +137,7 @@ def select_action(
     :data:`hrlkit.core.drivers.HOT_LOOP`): numba's pruning of those updates fails on code with
     as many branches as this.
     """
-    kind = int(params[5])
+    kind = int(params[EXPLORATION_KIND])
     if kind == BOLTZMANN:
         return _boltzmann(q, valid, schedule_value(params, n), rng)
     if kind == EPSILON_GREEDY and uniform(rng) < schedule_value(params, n):

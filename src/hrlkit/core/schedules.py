@@ -16,6 +16,12 @@ KINDS = ("constant", "linear", "exponential", "inverse")
 COUNTERS = ("step", "episode", "visit")
 PER_STEP, PER_EPISODE, PER_VISIT = 0, 1, 2
 
+# slots of a Schedule's array form (:meth:`Schedule.as_array`), as the compiled code reads them
+KIND, START, RATE, LIMIT, COUNTER = range(5)
+SCHEDULE_SIZE = 5
+# slots of the cache of :func:`schedule_value_cached`: the last counter, its value, settled
+CACHED_N, CACHED_VALUE, CACHED_SETTLED = range(3)
+
 
 @dataclass(frozen=True)
 class Schedule:
@@ -50,7 +56,8 @@ class Schedule:
         return float(schedule_value(self.as_array(), float(n)))
 
     def as_array(self) -> np.ndarray:
-        """[kind, start, rate, limit, counter] as the compiled code reads it (limit NaN: none)."""
+        """[kind, start, rate, limit, counter] as the compiled code reads it (limit NaN: none);
+        the slots are :data:`KIND`, :data:`START`, :data:`RATE`, :data:`LIMIT`, :data:`COUNTER`."""
         limit = np.nan if self.limit is None else float(self.limit)
         return np.array(
             [KINDS.index(self.kind), self.start, self.rate, limit, COUNTERS.index(self.per)],
@@ -101,10 +108,10 @@ def schedule_value(p: np.ndarray, n: float) -> float:
     The constant case returns at once and the others are one out-of-line call, so that the
     compiler does not speculatively evaluate a power on every step of a hot loop.
     """
-    kind = int(p[0])
+    kind = int(p[KIND])
     if kind == 0:
-        return p[1]
-    return _moving(kind, p[1], p[2], p[3], n)
+        return p[START]
+    return _moving(kind, p[START], p[RATE], p[LIMIT], n)
 
 
 @nb.njit(cache=True, inline="always")
@@ -117,10 +124,10 @@ def schedule_value_cached(p: np.ndarray, n: float, cache: np.ndarray) -> float:
     limit exactly. A per-step cooling schedule thus costs one power per step until it settles,
     then none.
     """
-    if n == cache[0] or cache[2] != 0.0:
-        return cache[1]
+    if n == cache[CACHED_N] or cache[CACHED_SETTLED] != 0.0:
+        return cache[CACHED_VALUE]
     v = schedule_value(p, n)
-    cache[0] = n
-    cache[1] = v
-    cache[2] = 1.0 if v == p[3] else 0.0  # at the limit (a NaN limit is never reached)
+    cache[CACHED_N] = n
+    cache[CACHED_VALUE] = v
+    cache[CACHED_SETTLED] = 1.0 if v == p[LIMIT] else 0.0  # at the limit (a NaN limit: never)
     return v

@@ -43,7 +43,7 @@ from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value, learning_r
 from hrlkit.core.execution import Engine, engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, select_action
 from hrlkit.core.model import TabularModel, check_discount
-from hrlkit.core.schedules import Schedule
+from hrlkit.core.schedules import COUNTER, Schedule
 from hrlkit.core.updates import q_update
 from hrlkit.errors import ConfigError
 
@@ -81,7 +81,7 @@ def _settle(algo, x, stack, f, rng):
         e = choice[cur[f]]
         j = x * E + e
         _back_up(Q, visits, alpha_p, pending, acc, stack, acc[1], j)
-        n = counter_value(int(explore_p[4]), 0, stack.clock[1], stack.clock[0])
+        n = counter_value(int(explore_p[COUNTER]), 0, stack.clock[1], stack.clock[0])
         c, _ = select_action(Q[j], valid[e], explore_p, n, rng)
         pending[0] = j
         pending[1] = c
