@@ -78,7 +78,7 @@ def test_graph_validation_errors():
 def test_maxq0_refuses_pseudo_rewards_and_bad_settings():
     graph = _corridor_graph(termination=lambda s: s == 3, pseudo_reward=lambda s: -5.0)
     with pytest.raises(ConfigError, match="MAXQ-0 has no pseudo-rewards"):
-        MAXQ0(graph).learn(_corridor(), steps=10)
+        MAXQ0(graph).learn(_corridor(), steps=10, seed=0)
     with pytest.raises(ConfigError, match="no exploration for node"):
         MAXQQ(_corridor_graph(), exploration={"Root": EpsilonGreedy(0.1)})
     with pytest.raises(ConfigError, match="unknown nodes"):
@@ -263,7 +263,7 @@ def test_per_decision_cooling_counts_each_nodes_own_choices():
     result, agent = run("visit")
     again, _ = run("visit")
     np.testing.assert_array_equal(result.returns, again.returns)  # deterministic
-    decisions = agent._algo[24]
+    decisions = agent._algo.decisions
     root = agent.compiled.root - agent.compiled.n_actions
     # the root decides once per trial plus once per completed Get or Put; Navigate every step
     assert result.episodes <= decisions[root] <= 3 * result.episodes
@@ -388,3 +388,83 @@ def test_representation_theorem_for_a_random_fixed_hierarchical_policy():
     for s in starts:
         assert V[root][s] == pytest.approx(v_chain[entry[s]], abs=1e-8)
     assert np.ptp(V[root][starts]) > 1.0  # the policy is not trivially the same everywhere
+
+
+def _tables(agent):
+    return [agent.C.copy(), agent.C_tilde.copy(), agent.V.copy(), agent._clock.copy()]
+
+
+def _same_run(a, b):
+    return all(
+        np.array_equal(getattr(a, k), getattr(b, k)) for k in ("returns", "lengths", "terminated")
+    ) and (a.steps == b.steps)
+
+
+def _polled():
+    explore = Boltzmann.cooling(50.0, 0.999, 0.5, per="step")
+    return MAXQQ(taxi_task_graph(), alpha=0.25, exploration=explore,
+                 polling=Schedule(30, "linear", -1, limit=1, per="episode"))  # fmt: skip
+
+
+def test_reset_false_continues_exactly_where_learning_stopped():
+    # one run of 50 episodes = 30 episodes, then 20 more with reset=False from the same
+    # Generator: the tables, the clock, the cooling, the polling L and the node decisions all
+    # carry over
+    model = DietterichTaxiEnv().model()
+    whole = _polled()
+    rw = whole.learn(model, 10**6, episodes=50, seed=np.random.default_rng(5))
+    split = _polled()
+    rng = np.random.default_rng(5)
+    first = split.learn(model, 10**6, episodes=30, seed=rng)
+    second = split.learn(model, 10**6, episodes=20, seed=rng, reset=False)
+    np.testing.assert_array_equal(np.r_[first.returns, second.returns], rw.returns)
+    for a, b in zip(_tables(split), _tables(whole), strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(split._algo.decisions, whole._algo.decisions)
+
+
+def test_evaluate_learns_nothing():
+    model = DietterichTaxiEnv().model()
+    a, b = _polled(), _polled()
+    a.learn(model, 3_000, seed=1)
+    b.learn(model, 3_000, seed=1)
+    before = _tables(a)
+    result = a.evaluate(model, 5, seed=2, max_steps=100)
+    assert result.episodes == 5 and (result.lengths <= 100).all()
+    for x, y in zip(_tables(a), before, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert _same_run(a.learn(model, 3_000, seed=3, reset=False),
+                     b.learn(model, 3_000, seed=3, reset=False))  # fmt: skip
+    for x, y in zip(_tables(a), _tables(b), strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_greedy_policy_after_convergence_is_optimal_on_taxi():
+    # on deterministic Taxi the recursively optimal policy is optimal (Dietterich §5): the
+    # primitive actions the greedy descent takes earn V* from every start state
+    from hrlkit import policy_value, value_iteration
+
+    model = DietterichTaxiEnv().model()
+    agent = MAXQQ(taxi_task_graph(), alpha=1.0, exploration=EpsilonGreedy(0.5))
+    agent.learn(model, steps=400_000, seed=0)
+    policy = agent.greedy_policy()
+    assert policy.shape == (model.n_states,) and policy.dtype == np.int64
+    starts = model.initial > 0
+    v_star = value_iteration(model, 1.0).max(axis=1)
+    np.testing.assert_allclose(policy_value(model, policy, 1.0)[starts], v_star[starts])
+    # and the hierarchical policy, run greedily, earns it too: -1 per step, +20 at the end
+    result = agent.evaluate(model, 50, seed=0, max_steps=100)
+    assert result.terminated.all()
+    assert result.returns.mean() == pytest.approx(v_star[starts].mean(), abs=1.5)
+
+
+def test_learn_and_evaluate_need_a_bounded_episode_and_a_learned_agent():
+    model = DietterichTaxiEnv().model()  # no time limit
+    with pytest.raises(ConfigError, match="bound on its length"):
+        MAXQQ(taxi_task_graph()).learn(model, episodes=3, seed=0)
+    with pytest.raises(ConfigError, match="learn"):
+        MAXQQ(taxi_task_graph()).evaluate(model, 3, seed=0)
+    agent = MAXQQ(_corridor_graph())
+    agent.learn(_corridor(), 100, seed=0)
+    with pytest.raises(ConfigError, match="reset=True"):
+        agent.learn(_corridor(6), 100, seed=0, reset=False)

@@ -20,6 +20,7 @@ visits counted so far. Both ``learn`` and ``evaluate`` return a
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -119,3 +120,24 @@ def check_evaluate(
     ``max_steps`` (the cut of each episode, a greedy policy may never end) must be positive."""
     _positive_int(max_steps, "max_steps")
     return world_shape(world, learner), _positive_int(episodes, "episodes"), as_generator(seed)
+
+
+def episode_limit(world: Any) -> int | None:
+    """The world's own cut of an episode, None if it has none: a TabularModel's
+    ``max_episode_steps``, a Gymnasium env's registered TimeLimit (``spec.max_episode_steps``)."""
+    if isinstance(world, TabularModel):
+        return world.max_episode_steps
+    spec = getattr(world, "spec", None)
+    return getattr(spec, "max_episode_steps", None)
+
+
+def cut_episodes(world: Any, max_steps: int) -> Any:
+    """``world`` with every episode cut after ``max_steps`` steps at most (its own limit, if
+    shorter, still holds): for ``evaluate``, where a greedy policy may never end an episode."""
+    if isinstance(world, TabularModel):
+        limit = world.max_episode_steps
+        cut = max_steps if limit is None else min(limit, max_steps)
+        return dataclasses.replace(world, max_episode_steps=cut)
+    import gymnasium as gym
+
+    return gym.wrappers.TimeLimit(world, max_steps)

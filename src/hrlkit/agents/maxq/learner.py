@@ -32,113 +32,145 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Any
 
 import numba as nb
 import numpy as np
 
 from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.maxq.graph import CompiledGraph, TaskGraph
+from hrlkit.agents.maxq.state import (
+    ALL_STATES,
+    CACHED_NODE,
+    CACHED_STATE,
+    EPISODE,
+    LEARNING,
+    N_ACTIONS,
+    N_INTS,
+    POLLING,
+    POSITION,
+    ROOT,
+    ROOT_CHOSE_AT,
+    SEPARATE_C_TILDE,
+    MAXQState,
+)
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
 from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value
 from hrlkit.core.execution import engine
-from hrlkit.core.exploration import Boltzmann, Exploration, select_action_with
-from hrlkit.core.model import TabularModel, check_discount
-from hrlkit.core.schedules import Schedule, as_schedule, schedule_value, schedule_value_cached
+from hrlkit.core.exploration import (
+    EXPLORATION_KIND,
+    Boltzmann,
+    Exploration,
+    Greedy,
+    select_action_with,
+)
+from hrlkit.core.model import check_discount
+from hrlkit.core.protocol import (
+    UNLIMITED_STEPS,
+    check_evaluate,
+    check_learn,
+    cut_episodes,
+    episode_limit,
+)
+from hrlkit.core.schedules import (
+    COUNTER,
+    Schedule,
+    as_schedule,
+    schedule_value,
+    schedule_value_cached,
+)
 from hrlkit.errors import ConfigError
 
-# algo = (C, Ct, V, cell, vcell, children, n_children, terminal, pseudo, order, explore,
-#         alpha_p, L_p, ints, gamma, state, traj, start_pos, slot, vbuf, qbuf, valid, work,
-#         beta, decisions)
-# cell [M, S, K], vcell [S, A] and terminal [S, M] are state-major: what one state needs is
-# adjacent in memory
-# ints: n_actions, root, use C̃, all-states updating, polling
-# state: episode seen, position in the episode's trajectory, step of the root's last choice,
-#        node and state whose child values qbuf/valid hold (node -1: none)
-# beta: per composite node, the cache of schedule_value_cached for its exploration parameter
-# decisions: per composite node, the choices it has made (its per="visit" exploration counter)
+# The hooks read the learner's state (``algo``, a MAXQState) by name; every helper below is
+# inlined into the engine.
 
 
 @nb.njit(cache=True, inline="always")
-def _node_value(C, Ct, V, cell, vcell, children, n_children, terminal, vbuf, ints, m, s):
+def _node_value(st, m, s):
     """V(i, s) of composite node i = A + m, assuming vbuf holds its composite children's values."""
-    A = ints[0]
-    if terminal[s, m]:
+    A = st.ints[N_ACTIONS]
+    if st.terminal[s, m]:
         return 0.0
     best = -np.inf
     value = 0.0
-    for j in range(n_children[m]):
-        c = children[m, j]
-        if c >= A and terminal[s, c - A]:
+    for j in range(st.n_children[m]):
+        c = st.children[m, j]
+        if c >= A and st.terminal[s, c - A]:
             continue
-        v = V[vcell[s, c]] if c < A else vbuf[c - A]
-        idx = cell[m, s, j]
+        v = st.V[st.vcell[s, c]] if c < A else st.vbuf[c - A]
+        idx = st.cell[m, s, j]
         internal = v
         if idx >= 0:
-            internal += Ct[idx]
+            internal += st.Ct[idx]
         if internal > best:  # π_i(s) by C̃; its value by C (Dietterich Eq. 8)
             best = internal
             value = internal
-            if ints[2] and idx >= 0:  # C̃ is a separate table: the value is by C
-                value = v + C[idx]
+            if st.ints[SEPARATE_C_TILDE] and idx >= 0:  # C̃ is a separate table: value by C
+                value = v + st.C[idx]
     return value
 
 
 @nb.njit(cache=True, inline="always")
-def _child_q(Ct, V, cell, vcell, children, vbuf, A, m, j, s):
+def _child_q(st, A, m, j, s):
     """V(a_j, s) + C̃(i, s, a_j) for child a_j of node A + m (Dietterich Eq. 7)."""
-    c = children[m, j]
-    v = V[vcell[s, c]] if c < A else vbuf[c - A]
-    idx = cell[m, s, j]
-    return v + (Ct[idx] if idx >= 0 else 0.0)
+    c = st.children[m, j]
+    v = st.V[st.vcell[s, c]] if c < A else st.vbuf[c - A]
+    idx = st.cell[m, s, j]
+    return v + (st.Ct[idx] if idx >= 0 else 0.0)
 
 
 @nb.njit(cache=True, inline="always")
-def _child_values(C, Ct, V, cell, vcell, children, n_children, terminal, order, vbuf, qbuf,
-                  valid, ints, m, s):  # fmt: skip
+def _child_values(st, m, s):
     """qbuf[j] = V(a_j, s) + C̃(i, s, a_j) and valid[j] for the children a_j of node A + m,
     after filling vbuf with V(d, s) for its composite descendants d, bottom-up."""
-    A = ints[0]
-    for q in range(order.shape[1]):
-        d = order[m, q]
+    A = st.ints[N_ACTIONS]
+    for q in range(st.order.shape[1]):
+        d = st.order[m, q]
         if d < 0:
             break
-        vbuf[d - A] = _node_value(C, Ct, V, cell, vcell, children, n_children, terminal, vbuf,
-                                  ints, d - A, s)  # fmt: skip
-    for j in range(n_children[m]):
-        c = children[m, j]
-        valid[j] = c < A or not terminal[s, c - A]
-        qbuf[j] = _child_q(Ct, V, cell, vcell, children, vbuf, A, m, j, s)
+        st.vbuf[d - A] = _node_value(st, d - A, s)
+    for j in range(st.n_children[m]):
+        c = st.children[m, j]
+        st.valid[j] = c < A or not st.terminal[s, c - A]
+        st.qbuf[j] = _child_q(st, A, m, j, s)
 
 
-@nb.njit(cache=True, inline="always")
-def _choose_impl(C, Ct, V, cell, vcell, children, n_children, terminal, order, explore, ints,
-                 state, start_pos, slot, vbuf, qbuf, valid, work, beta, decisions, clock, node,
-                 x, f, rng):  # fmt: skip
-    A = ints[0]
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _choose(algo, node, x, stack, f, rng):
+    st = algo
+    state = st.state
+    clock = stack.clock
+    if state[EPISODE] != clock[1]:  # a new episode: its trajectory starts afresh
+        state[EPISODE] = clock[1]
+        state[POSITION] = 0
+    A = st.ints[N_ACTIONS]
     m = node - A
-    start_pos[f] = state[1]
-    if node == ints[1]:
-        state[2] = clock[0]
-    if state[3] != node or state[4] != x:  # else the last transition left them in qbuf
-        _child_values(C, Ct, V, cell, vcell, children, n_children, terminal, order, vbuf, qbuf,
-                      valid, ints, m, x)  # fmt: skip
-    n = n_children[m]
-    decisions[m] += 1  # every choice counts, re-choices after a polling interrupt too
-    count = counter_value(int(explore[m, 4]), decisions[m], clock[1], clock[0])
-    value = schedule_value_cached(explore[m], count, beta[m])
-    j, _ = select_action_with(qbuf[:n], valid[:n], int(explore[m, 5]), value, work, rng)
-    slot[f] = j
-    return children[m, j]
+    st.start_pos[f] = state[POSITION]
+    if node == st.ints[ROOT]:
+        state[ROOT_CHOSE_AT] = clock[0]
+    if state[CACHED_NODE] != node or state[CACHED_STATE] != x:  # else qbuf holds them already
+        _child_values(st, m, x)
+    n = st.n_children[m]
+    st.decisions[m] += 1  # every choice counts, re-choices after a polling interrupt too
+    count = counter_value(int(st.explore[m, COUNTER]), st.decisions[m], clock[1], clock[0])
+    value = schedule_value_cached(st.explore[m], count, st.beta[m])
+    j, _ = select_action_with(st.qbuf[:n], st.valid[:n], int(st.explore[m, EXPLORATION_KIND]),
+                              value, st.work, rng)  # fmt: skip
+    st.slot[f] = j
+    return st.children[m, j]
 
 
-@nb.njit(cache=True, inline="always")
-def _terminates_impl(terminal, ints, L_p, state, nodes, clock, x, f):
-    A = ints[0]
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _terminates(algo, node, x, stack, f, rng):
+    st = algo
+    A = st.ints[N_ACTIONS]
     # a subtask ends when it or any subtask above it on the stack terminates (Dietterich §3)
     for g in range(f + 1):
-        if terminal[x, nodes[g] - A]:
+        if st.terminal[x, stack.node[g] - A]:
             return True
-    return ints[4] != 0 and f > 0 and clock[0] - state[2] >= schedule_value(L_p, clock[1])
+    clock = stack.clock
+    return (st.ints[POLLING] != 0 and f > 0
+            and clock[0] - st.state[ROOT_CHOSE_AT] >= schedule_value(st.L_p, clock[1]))  # fmt: skip
 
 
 @nb.njit(cache=True, inline="always")
@@ -147,99 +179,102 @@ def _discount(gamma, n):
     return 1.0 if gamma == 1.0 else gamma**n
 
 
-@nb.njit(cache=True, inline="always")
-def _transition_impl(C, Ct, V, cell, vcell, children, n_children, terminal, pseudo, order,
-                     alpha_p, ints, gamma, state, traj, start_pos, slot, vbuf, qbuf, valid,
-                     clock, nodes, x_choice, f, child, r, x_w, terminated):  # fmt: skip
-    A = ints[0]
-    m = nodes[f] - A
-    j = slot[f]
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _transition(algo, stack, f, child, r, discount, k, x_w, terminated, truncated):
+    st = algo
+    if st.ints[LEARNING] == 0:
+        return r  # evaluation: the tables stay as they are
+    C, Ct, V, state, cell = st.C, st.Ct, st.V, st.state, st.cell
+    clock = stack.clock
+    A = st.ints[N_ACTIONS]
+    m = stack.node[f] - A
+    j = st.slot[f]
     # per step, n is the index of the step just taken (the engine has already counted it)
-    alpha = schedule_value(alpha_p, counter_value(int(alpha_p[4]), 1, clock[1], clock[0] - 1))
-    state[3] = -1  # the values change: qbuf no longer holds any node's
+    alpha_p = st.alpha_p
+    alpha = schedule_value(alpha_p, counter_value(int(alpha_p[COUNTER]), 1, clock[1],
+                                                  clock[0] - 1))  # fmt: skip
+    state[CACHED_NODE] = -1  # the values change: qbuf no longer holds any node's
     if child < A:
-        vi = vcell[x_choice[f], child]
+        vi = st.vcell[stack.x_choice[f], child]
         V[vi] += alpha * (r - V[vi])  # V(a, s) ← (1-α)·V(a, s) + α·r  (Dietterich Table 4)
-    if terminated or terminal[x_w, m]:
-        target, target_t = 0.0, pseudo[m, x_w]
-    elif child >= A and not terminal[x_w, child - A]:
+    if terminated or st.terminal[x_w, m]:
+        target, target_t = 0.0, st.pseudo[m, x_w]
+    elif child >= A and not st.terminal[x_w, child - A]:
         # interrupted (polling, or the episode was cut): a would continue from s'
         idx = cell[m, x_w, j]
         target = C[idx] if idx >= 0 else 0.0
         target_t = Ct[idx] if idx >= 0 else 0.0
     else:
-        _child_values(C, Ct, V, cell, vcell, children, n_children, terminal, order, vbuf,
-                      qbuf, valid, ints, m, x_w)  # fmt: skip
-        state[3] = A + m
-        state[4] = x_w
+        _child_values(st, m, x_w)
+        state[CACHED_NODE] = A + m
+        state[CACHED_STATE] = x_w
+        qbuf, valid = st.qbuf, st.valid
         best = -1
-        for b in range(n_children[m]):  # a* = argmax_a' [C̃(i, s', a') + V(a', s')]
+        for b in range(st.n_children[m]):  # a* = argmax_a' [C̃(i, s', a') + V(a', s')]
             if valid[b] and (best < 0 or qbuf[b] > qbuf[best]):
                 best = b
-        c = children[m, best]
-        v = V[vcell[x_w, c]] if c < A else vbuf[c - A]
+        c = st.children[m, best]
+        v = V[st.vcell[x_w, c]] if c < A else st.vbuf[c - A]
         idx = cell[m, x_w, best]
         target = v + (C[idx] if idx >= 0 else 0.0)
         target_t = v + (Ct[idx] if idx >= 0 else 0.0)
-    end = state[1]  # the child ran over trajectory positions start_pos[f] .. end-1
-    first = start_pos[f]
-    last = end - 1 if ints[3] else first
+    end = state[POSITION]  # the child ran over trajectory positions start_pos[f] .. end-1
+    first = st.start_pos[f]
+    last = end - 1 if st.ints[ALL_STATES] else first
+    separate = st.ints[SEPARATE_C_TILDE]
+    gamma = st.gamma
+    traj = st.traj
     for p in range(last, first - 1, -1):
         idx = cell[m, traj[p], j]
         if idx < 0:
             continue
         g = _discount(gamma, end - p)
         C[idx] += alpha * (g * target - C[idx])  # Dietterich Table 4, C update
-        if ints[2]:
+        if separate:
             Ct[idx] += alpha * (g * target_t - Ct[idx])  # Table 4, C̃ update (R̃ in target_t)
-    if state[3] >= 0:  # of the values at s', only C̃(i, s', a) can have changed
-        qbuf[j] = _child_q(Ct, V, cell, vcell, children, vbuf, A, m, j, x_w)
+    if state[CACHED_NODE] >= 0:  # of the values at s', only C̃(i, s', a) can have changed
+        st.qbuf[j] = _child_q(st, A, m, j, x_w)
     return r
-
-
-# The engine's hooks unpack ``algo`` and pass the arrays on to the implementations above.
-
-
-@nb.njit(**HOT_LOOP, forceinline=True)
-def _choose(algo, node, x, stack, f, rng):
-    if algo[15][0] != stack.clock[1]:  # a new episode: its trajectory starts afresh
-        algo[15][0] = stack.clock[1]
-        algo[15][1] = 0
-    return _choose_impl(algo[0], algo[1], algo[2], algo[3], algo[4], algo[5], algo[6], algo[7],
-                        algo[9], algo[10], algo[13], algo[15], algo[17], algo[18], algo[19],
-                        algo[20], algo[21], algo[22], algo[23], algo[24], stack.clock, node, x,
-                        f, rng)  # fmt: skip
-
-
-@nb.njit(**HOT_LOOP, forceinline=True)
-def _terminates(algo, node, x, stack, f, rng):
-    return _terminates_impl(algo[7], algo[13], algo[12], algo[15], stack.node, stack.clock, x, f)
-
-
-@nb.njit(**HOT_LOOP, forceinline=True)
-def _transition(algo, stack, f, child, r, discount, k, x_w, terminated, truncated):
-    return _transition_impl(algo[0], algo[1], algo[2], algo[3], algo[4], algo[5], algo[6],
-                            algo[7], algo[8], algo[9], algo[11], algo[13], algo[14], algo[15],
-                            algo[16], algo[17], algo[18], algo[19], algo[20], algo[21],
-                            stack.clock, stack.node, stack.x_choice, f, child, r, x_w,
-                            terminated)  # fmt: skip
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _on_step(algo, stack, depth, x, a, r, x_next, terminated, rng):
-    state = algo[15]
-    algo[16][state[1]] = x  # the episode's trajectory, for all-states updating
-    state[1] += 1
+    state = algo.state
+    algo.traj[state[POSITION]] = x  # the episode's trajectory, for all-states updating
+    state[POSITION] += 1
 
 
 @nb.njit(**HOT_LOOP)
 def _all_values(algo, m, out):
-    algo[15][3] = -1  # qbuf is overwritten here
+    algo.state[CACHED_NODE] = -1  # qbuf is overwritten here
     for s in range(out.shape[0]):
-        _child_values(algo[0], algo[1], algo[2], algo[3], algo[4], algo[5], algo[6], algo[7],
-                      algo[9], algo[19], algo[20], algo[21], algo[13], m, s)  # fmt: skip
-        out[s] = _node_value(algo[0], algo[1], algo[2], algo[3], algo[4], algo[5], algo[6],
-                             algo[7], algo[19], algo[13], m, s)  # fmt: skip
+        _child_values(algo, m, s)
+        out[s] = _node_value(algo, m, s)
+
+
+@nb.njit(**HOT_LOOP)
+def _greedy_descent(algo, out):
+    """out[s] = the primitive action reached from the root in s when every node takes its
+    greedy child, argmax_a [V(a, s) + C̃(i, s, a)] (the first maximum), among the children that
+    have not ended in s (all of them where none is left)."""
+    algo.state[CACHED_NODE] = -1  # qbuf is overwritten here
+    A = algo.ints[N_ACTIONS]
+    for s in range(out.shape[0]):
+        node = algo.ints[ROOT]
+        while node >= A:
+            m = node - A
+            _child_values(algo, m, s)
+            best = -1
+            any_valid = False
+            for j in range(algo.n_children[m]):
+                any_valid = any_valid or algo.valid[j]
+            for j in range(algo.n_children[m]):
+                if (algo.valid[j] or not any_valid) and (
+                    best < 0 or algo.qbuf[j] > algo.qbuf[best]
+                ):
+                    best = j
+            node = algo.children[m, best]
+        out[s] = node
 
 
 _ENGINE = engine("maxq", _choose, _terminates, _transition, _on_step)
@@ -289,7 +324,9 @@ class MAXQQ:
         self.C: np.ndarray | None = None
         self.C_tilde: np.ndarray | None = None
         self.V: np.ndarray | None = None
-        self._algo: tuple | None = None
+        self._algo: MAXQState | None = None
+        self._shape = (0, 0)
+        self._clock = np.zeros(2, np.int64)  # [steps, episodes], kept by reset=False
         schedule = check_alpha(alpha)
         if schedule.per == "visit":
             raise ConfigError(
@@ -348,20 +385,50 @@ class MAXQQ:
         return self.compiled.n_vcells
 
     def learn(
-        self, model: TabularModel, steps: int, seed: int | np.random.Generator = 0
+        self,
+        world: Any,
+        steps: int | None = None,
+        *,
+        episodes: int | None = None,
+        seed: int | np.random.Generator,
+        reset: bool = True,
     ) -> LearnResult:
-        """Learn for ``steps`` primitive steps on ``model`` with the compiled engine."""
-        if not isinstance(model, TabularModel):
+        """Learn on ``world`` (a TabularModel, or a Gymnasium env with Discrete spaces) until
+        ``steps`` primitive steps are spent or ``episodes`` episodes have ended.
+
+        With ``reset=False`` learning continues from C, C̃ and V, and the schedules from the
+        steps, episodes and node decisions counted so far (the polling interval L included).
+        """
+        name = type(self).__name__
+        shape, n_steps, n_episodes, rng = check_learn(name, world, steps, episodes, seed)
+        if reset or self._algo is None:
+            self._start(*shape)
+        elif shape != self._shape:
             raise ConfigError(
-                f"{type(self).__name__} runs on a TabularModel; build one with "
-                "TabularModel.from_gymnasium(...) or an hrlkit env's model()"
+                f"{name} learned on {self._shape[0]} states and {self._shape[1]} actions; "
+                f"this world has {shape[0]} and {shape[1]}: continue on the same world or "
+                "learn with reset=True"
             )
-        if not isinstance(steps, int | np.integer) or steps < 1:
-            raise ConfigError(f"steps={steps!r} must be a positive integer")
-        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-        g = self.graph.compile(model.n_states, model.n_actions)
+        longest = n_steps if episode_limit(world) is None else min(n_steps, episode_limit(world))
+        if longest >= UNLIMITED_STEPS:
+            raise ConfigError(
+                f"{name} keeps each episode's trajectory and needs a bound on its length: give "
+                "steps=N too, or a world whose episodes are cut (max_episode_steps)"
+            )
+        assert self._algo is not None and self.compiled is not None
+        self._algo = self._algo._replace(
+            state=np.array([-1, 0, 0, -1, -1], np.int64), traj=np.zeros(longest + 1, np.int64)
+        )
+        g = self.compiled
+        return _ENGINE.learn(world, self._algo, g.root, float(self.gamma), n_steps,
+                             g.children.shape[0] + 1, rng, n_episodes, self._clock)  # fmt: skip
+
+    def _start(self, n_states: int, n_actions: int) -> None:
+        """Compile the graph for the world and start every table afresh, and the clock."""
+        g = self.graph.compile(n_states, n_actions)
         self._check(g)
         self.compiled = g
+        self._shape = (n_states, n_actions)
         explorations = self._explorations(self.graph.nodes)
         M, K = g.children.shape
         self.C = np.full(g.n_cells, float(self.init))
@@ -369,36 +436,97 @@ class MAXQQ:
         self.V = np.full(g.n_vcells, float(self.init))
         polling = self.polling is not None
         L = as_schedule(self.polling, "polling") if polling else Schedule(1.0)
-        self._algo = (
-            self.C,
-            self.C_tilde,
-            self.V,
-            np.ascontiguousarray(g.cell.transpose(0, 2, 1)),
-            np.ascontiguousarray(g.vcell.T),
-            g.children,
-            g.n_children,
-            np.ascontiguousarray(g.terminal.T),
-            g.pseudo,
-            g.order,
-            np.array([explorations[n].as_array() for n in g.names]),
-            check_alpha(self.alpha).as_array(),
-            L.as_array(),
-            np.array(
-                [g.n_actions, g.root, g.has_pseudo_rewards, self.all_states, polling], np.int64
-            ),
-            float(self.gamma),
-            np.array([-1, 0, 0, -1, -1], np.int64),
-            np.zeros(int(steps) + 1, np.int64),
-            np.zeros(M + 1, np.int64),
-            np.zeros(M + 1, np.int64),
-            np.zeros(M),
-            np.zeros(K),
-            np.zeros(K, np.bool_),
-            np.zeros(K),
-            np.tile([np.nan, 0.0, 0.0], (M, 1)),
-            np.zeros(M, np.int64),
+        ints = np.zeros(N_INTS, np.int64)
+        ints[[N_ACTIONS, ROOT, SEPARATE_C_TILDE, ALL_STATES, POLLING, LEARNING]] = (
+            g.n_actions, g.root, g.has_pseudo_rewards, self.all_states, polling, True
+        )  # fmt: skip
+        self._clock = np.zeros(2, np.int64)  # [steps, episodes]
+        self._algo = MAXQState(
+            C=self.C,
+            Ct=self.C_tilde,
+            V=self.V,
+            cell=np.ascontiguousarray(g.cell.transpose(0, 2, 1)),
+            vcell=np.ascontiguousarray(g.vcell.T),
+            children=g.children,
+            n_children=g.n_children,
+            terminal=np.ascontiguousarray(g.terminal.T),
+            pseudo=g.pseudo,
+            order=g.order,
+            explore=np.array([explorations[n].as_array() for n in g.names]),
+            alpha_p=check_alpha(self.alpha).as_array(),
+            L_p=L.as_array(),
+            ints=ints,
+            gamma=float(self.gamma),
+            state=np.array([-1, 0, 0, -1, -1], np.int64),
+            traj=np.zeros(1, np.int64),
+            start_pos=np.zeros(M + 1, np.int64),
+            slot=np.zeros(M + 1, np.int64),
+            vbuf=np.zeros(M),
+            qbuf=np.zeros(K),
+            valid=np.zeros(K, np.bool_),
+            work=np.zeros(K),
+            beta=np.tile([np.nan, 0.0, 0.0], (M, 1)),
+            decisions=np.zeros(M, np.int64),
         )
-        return _ENGINE.learn(model, self._algo, g.root, float(self.gamma), steps, M + 1, rng)
+
+    def _learned(self) -> MAXQState:
+        if self._algo is None:
+            raise ConfigError("the agent has not learned yet; call learn() first")
+        return self._algo
+
+    def greedy_policy(self) -> np.ndarray:
+        """The hierarchically greedy policy: per state, the primitive action reached by
+        descending from the root with every node taking its greedy child (argmax of
+        V(a, s) + C̃(i, s, a), the first maximum; Dietterich's hierarchical greedy execution
+        with polling at every step, §6), as action ids, shape [n_states]. Where the root has
+        ended (no step is taken there) the descent runs as if it had not."""
+        algo = self._learned()
+        out = np.zeros(self._shape[0], np.int64)
+        _greedy_descent(algo, out)
+        return out
+
+    def evaluate(
+        self,
+        world: Any,
+        episodes: int,
+        *,
+        seed: int | np.random.Generator,
+        max_steps: int = 10_000,
+    ) -> LearnResult:
+        """Run the greedy hierarchical policy for ``episodes`` episodes without learning: every
+        node chooses greedily (ties at random) and runs until it or an ancestor ends (with
+        ``polling``, the stack below the root is interrupted every L steps, L held where its
+        schedule has reached). Each episode is cut after ``max_steps`` steps. The tables, the
+        clock and the schedules' counters are left as they are."""
+        name = type(self).__name__
+        shape, n, rng = check_evaluate(name, world, episodes, seed, max_steps)
+        algo = self._learned()
+        if shape != self._shape:
+            raise ConfigError(
+                f"{name} learned on {self._shape[0]} states and {self._shape[1]} actions; "
+                f"this world has {shape[0]} and {shape[1]}"
+            )
+        M, K = algo.children.shape
+        ints = algo.ints.copy()
+        ints[LEARNING] = 0
+        L = schedule_value(algo.L_p, float(self._clock[1]))
+        greedy = algo._replace(
+            explore=np.tile(Greedy().as_array(), (M, 1)),
+            L_p=Schedule(L).as_array(),
+            ints=ints,
+            state=np.array([-1, 0, 0, -1, -1], np.int64),
+            traj=np.zeros(max_steps + 1, np.int64),
+            start_pos=np.zeros(M + 1, np.int64),
+            slot=np.zeros(M + 1, np.int64),
+            vbuf=np.zeros(M),
+            qbuf=np.zeros(K),
+            valid=np.zeros(K, np.bool_),
+            work=np.zeros(K),
+            beta=np.tile([np.nan, 0.0, 0.0], (M, 1)),
+            decisions=np.zeros(M, np.int64),
+        )
+        return _ENGINE.learn(cut_episodes(world, max_steps), greedy, self.compiled.root,
+                             float(self.gamma), n * max_steps, M + 1, rng, n)  # fmt: skip
 
     def _check(self, g: CompiledGraph) -> None:
         """Hook for variants that restrict the graph (MAXQ-0 has no pseudo-rewards)."""
