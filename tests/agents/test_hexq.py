@@ -204,8 +204,8 @@ def test_bad_input_is_named():
     h = discover(model, _lamp_decode, steps=2_000)
     with pytest.raises(ConfigError, match="call learn"):
         HEXQ(h).value()
-    with pytest.raises(ConfigError, match="discover it on this model"):
-        HEXQ(h).learn(DietterichTaxiEnv().model(), steps=10)
+    with pytest.raises(ConfigError, match="discover it on this world"):
+        HEXQ(h).learn(DietterichTaxiEnv().model(), steps=10, seed=0)
     with pytest.raises(ConfigError, match="gamma"):
         HEXQ(h, gamma=1.5)
 
@@ -273,3 +273,57 @@ def test_stochastic_durations_converge_to_v_star(toggle_at_0):
     agent.learn(model, steps=300_000, seed=0)
     v_star = value_iteration(model, 1.0).max(axis=1)  # lamp off: 9 − (4 − cell)/0.7
     np.testing.assert_allclose(agent.value()[0::2], v_star[0::2], atol=0.15)
+
+
+def test_reset_false_continues_exactly_where_learning_stopped(taxi):
+    # 40 episodes at once = 25, then 15 more with reset=False from the same Generator: E and
+    # the clock (the per-step cooling, the learning rate's schedule) carry over
+    model, h = taxi
+
+    def make():
+        explore = hrlkit.Boltzmann.cooling(50.0, 0.999, 0.5, per="step")
+        return HEXQ(h, alpha=hrlkit.Schedule(0.5, "inverse", 1e-4), exploration=explore)
+
+    whole = make()
+    rw = whole.learn(model, 10**6, episodes=40, seed=np.random.default_rng(5))
+    split = make()
+    rng = np.random.default_rng(5)
+    first = split.learn(model, 10**6, episodes=25, seed=rng)
+    second = split.learn(model, 10**6, episodes=15, seed=rng, reset=False)
+    np.testing.assert_array_equal(np.r_[first.returns, second.returns], rw.returns)
+    np.testing.assert_array_equal(split.E, whole.E)
+    np.testing.assert_array_equal(split._clock, whole._clock)
+
+
+def test_evaluate_learns_nothing(taxi):
+    model, h = taxi
+    a, b = HEXQ(h, alpha=0.5), HEXQ(h, alpha=0.5)
+    a.learn(model, 3_000, seed=1)
+    b.learn(model, 3_000, seed=1)
+    E, clock = a.E.copy(), a._clock.copy()
+    result = a.evaluate(model, 5, seed=2, max_steps=100)
+    assert result.episodes == 5 and (result.lengths <= 100).all()
+    np.testing.assert_array_equal(a.E, E)
+    np.testing.assert_array_equal(a._clock, clock)
+    ra = a.learn(model, 3_000, seed=3, reset=False)
+    rb = b.learn(model, 3_000, seed=3, reset=False)
+    np.testing.assert_array_equal(ra.returns, rb.returns)
+    np.testing.assert_array_equal(a.E, b.E)
+
+
+def test_greedy_policy_after_convergence_is_optimal_on_taxi(taxi):
+    model, h = taxi
+    agent = HEXQ(h, alpha=1.0)
+    agent.learn(model, steps=100_000, seed=0)
+    policy = agent.greedy_policy()
+    assert policy.shape == (model.n_states,) and policy.dtype == np.int64
+    start = model.initial > 0
+    v_star = value_iteration(model, 1.0).max(axis=1)
+    values = hrlkit.policy_value(model, policy, 1.0)
+    np.testing.assert_allclose(values[start], v_star[start])
+
+
+def test_multidiscrete_env_of_another_hierarchy_is_refused():
+    h = discover(_lamp_model(), lambda s: (s,), steps=3_000, seed=0)  # one variable, not two
+    with pytest.raises(ConfigError, match="not discovered on this env's observations"):
+        HEXQ(h).learn(LampEnv(), 100, seed=0)

@@ -207,7 +207,7 @@ class TaxiHexq(Experiment):
             complete = np.concatenate([np.ones(len(walk_returns), bool), result.terminated])
             discovering = np.r_[np.ones(len(walk_returns), bool), np.zeros(result.episodes, bool)]
             values = agent.value()
-            greedy = agent.evaluate(model, config.greedy_episodes, rng)
+            greedy = agent.evaluate(model, config.greedy_episodes, seed=rng)
             by_level = agent.stored_values_by_level().items()
             data.update(stored_values=agent.stored_values,
                         stored_by_level={str(e): n for e, n in by_level},  # JSON keys

@@ -232,7 +232,7 @@ def explore(source: Any, steps: int, seed: int | np.random.Generator = 0,
         _random_walk(*source.arrays(), source.max_episode_steps or 0, source.n_actions, rng,
                      out.x, out.a, out.r, out.x_next, out.terminated, out.truncated)  # fmt: skip
         return out
-    index, n_actions = _env_index(source, decode)
+    index, n_actions = env_index(source, decode)
     obs, _ = source.reset(seed=int(rng.integers(2**31)))
     for t in range(steps):
         u = int(rng.integers(n_actions))
@@ -247,7 +247,9 @@ def explore(source: Any, steps: int, seed: int | np.random.Generator = 0,
     return out
 
 
-def _env_index(env: Any, decode: Decode | None) -> tuple[Callable[[Any], int], int]:
+def env_index(env: Any, decode: Decode | None) -> tuple[Callable[[Any], int], int]:
+    """(observation → flat state id, n_actions) of a Gymnasium env HEXQ can factor: a
+    MultiDiscrete observation's flat index (row-major), a Discrete one itself (with ``decode``)."""
     import gymnasium as gym
 
     if not isinstance(env, gym.Env):
@@ -287,7 +289,7 @@ def state_factors(source: Any, decode: Decode | None) -> np.ndarray:
     else:
         import gymnasium as gym
 
-        _env_index(source, decode)
+        env_index(source, decode)
         space = source.observation_space
         if isinstance(space, gym.spaces.MultiDiscrete):
             nvec = tuple(int(n) for n in np.ravel(space.nvec))

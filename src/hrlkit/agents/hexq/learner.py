@@ -39,19 +39,30 @@ abstractions under discounting (Dietterich 2000, §5.1).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba as nb
 import numpy as np
 
 from hrlkit.agents.flat import check_alpha, check_exploration
-from hrlkit.agents.hexq.discovery import Hierarchy
+from hrlkit.agents.hexq.discovery import Hierarchy, env_index
+from hrlkit.agents.hexq.state import (
+    ALL_EXITS,
+    LAST_REWARD,
+    LEARNING,
+    N_ACTIONS,
+    N_INTS,
+    N_SCRATCH,
+    UNKNOWN_STEPS,
+    HEXQState,
+)
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
 from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value
-from hrlkit.core.execution import EPISODE_TERMINATED, CallStack, engine
+from hrlkit.core.execution import engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_action
 from hrlkit.core.model import TabularModel, check_discount
-from hrlkit.core.schedules import Schedule, schedule_value
+from hrlkit.core.protocol import check_evaluate, check_learn, cut_episodes, world_shape
+from hrlkit.core.schedules import COUNTER, Schedule, schedule_value
 from hrlkit.errors import ConfigError
 
 
@@ -144,152 +155,174 @@ def compile_hierarchy(h: Hierarchy) -> Tables:
                   region_of, context, n_cells, tuple(names))  # fmt: skip
 
 
-# algo = (E, cell, t_level, t_region, t_exit_state, t_exit_child, c_table, c_exit_action, acts,
-#         n_acts, abstract, region_of, context, explore, alpha_p, gamma, ints, slot, vbuf, qbuf,
-#         valid, scratch);  ints: n_actions, learning on, all-exits updating;
-#         scratch: [reward of the latest primitive step, steps taken in unknown states]
+# The hooks read the learner's state (``algo``, a HEXQState) by name; every helper below is
+# inlined into the engine.
 
 
 @nb.njit(cache=True, inline="always")
-def _table_value(E, cell, t_level, t_exit_state, t_exit_child, c_table, acts, n_acts, abstract,
-                 vbuf, A, t, x):  # fmt: skip
+def _table_value(st, A, t, x):
     """V(t, x) by (H2), with vbuf holding V of the tables one level below."""
-    e = t_level[t]
-    s = abstract[e - 1, x]
-    if t > 0 and s == t_exit_state[t]:
-        c = t_exit_child[t]
-        return 0.0 if c < A else vbuf[c_table[c - A]]
+    e = st.t_level[t]
+    s = st.abstract[e - 1, x]
+    if t > 0 and s == st.t_exit_state[t]:
+        c = st.t_exit_child[t]
+        return 0.0 if c < A else st.vbuf[st.c_table[c - A]]
     best = -np.inf
-    for j in range(n_acts[e - 1, s]):
-        idx = cell[t, s, j]
+    for j in range(st.n_acts[e - 1, s]):
+        idx = st.cell[t, s, j]
         if idx >= 0:
-            c = acts[e - 1, s, j]
-            q = E[idx] + (0.0 if c < A else vbuf[c_table[c - A]])  # (H1)
+            c = st.acts[e - 1, s, j]
+            q = st.E[idx] + (0.0 if c < A else st.vbuf[st.c_table[c - A]])  # (H1)
             if q > best:
                 best = q
     return best
 
 
 @nb.njit(cache=True, inline="always")
-def _values_below(E, cell, t_level, t_region, t_exit_state, t_exit_child, c_table, acts, n_acts,
-                  abstract, region_of, vbuf, A, e, x):  # fmt: skip
+def _values_below(st, A, e, x):
     """vbuf[t] = V(t, x) for every table below level e whose region holds x, bottom-up."""
+    t_level = st.t_level
     for t in range(t_level.shape[0] - 1, 0, -1):
         lt = t_level[t]
         if lt >= e:
             break
-        if region_of[lt - 1, abstract[lt - 1, x]] == t_region[t]:
-            vbuf[t] = _table_value(E, cell, t_level, t_exit_state, t_exit_child, c_table, acts,
-                                   n_acts, abstract, vbuf, A, t, x)  # fmt: skip
+        if st.region_of[lt - 1, st.abstract[lt - 1, x]] == st.t_region[t]:
+            st.vbuf[t] = _table_value(st, A, t, x)
         else:
-            vbuf[t] = -np.inf
+            st.vbuf[t] = -np.inf
+
+
+@nb.njit(cache=True, inline="always")
+def _action_values(st, A, t, e, s, x):
+    """qbuf[j] = Q(t, x, action j of s) by (H1) and valid[j] for the actions of table t's level-e
+    state s; whether any is valid (s is a state the walk left)."""
+    _values_below(st, A, e, x)
+    any_valid = False
+    for j in range(st.n_acts[e - 1, s]):
+        idx = st.cell[t, s, j]
+        st.valid[j] = idx >= 0
+        if idx >= 0:
+            any_valid = True
+            c = st.acts[e - 1, s, j]
+            st.qbuf[j] = st.E[idx] + (0.0 if c < A else st.vbuf[st.c_table[c - A]])  # (H1)
+    return any_valid
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _choose(algo, node, x, stack, f, rng):
-    (E, cell, t_level, t_region, t_exit_state, t_exit_child, c_table, c_exit_action, acts,
-     n_acts, abstract, region_of, context, explore, alpha_p, gamma, ints, slot, vbuf, qbuf,
-     valid, scratch) = algo  # fmt: skip
-    A = ints[0]
+    st = algo
+    A = st.ints[N_ACTIONS]
     m = node - A
-    t = c_table[m]
-    e = t_level[t]
-    s = abstract[e - 1, x]
-    if m > 0 and s == t_exit_state[t]:  # at the exit state: take the exit
-        slot[f] = -1
-        return c_exit_action[m]
-    _values_below(E, cell, t_level, t_region, t_exit_state, t_exit_child, c_table, acts, n_acts,
-                  abstract, region_of, vbuf, A, e, x)  # fmt: skip
-    n = n_acts[e - 1, s]
-    any_valid = False
-    for j in range(n):
-        idx = cell[t, s, j]
-        valid[j] = idx >= 0
-        if idx >= 0:
-            any_valid = True
-            c = acts[e - 1, s, j]
-            qbuf[j] = E[idx] + (0.0 if c < A else vbuf[c_table[c - A]])  # (H1)
-    if not any_valid:  # a state the walk never left: a random primitive step, not learned
-        slot[f] = -2
-        scratch[1] += 1.0
+    t = st.c_table[m]
+    e = st.t_level[t]
+    s = st.abstract[e - 1, x]
+    if m > 0 and s == st.t_exit_state[t]:  # at the exit state: take the exit
+        st.slot[f] = -1
+        return st.c_exit_action[m]
+    if not _action_values(st, A, t, e, s, x):
+        # a state the walk never left: a random primitive step, not learned
+        st.slot[f] = -2
+        st.scratch[UNKNOWN_STEPS] += 1.0
         return int(rng.random() * A)
-    count = counter_value(int(explore[4]), 0, stack.clock[1], stack.clock[0])
-    j, _ = select_action(qbuf[:n], valid[:n], explore, count, rng)
-    slot[f] = j
-    return acts[e - 1, s, j]
+    n = st.n_acts[e - 1, s]
+    count = counter_value(int(st.explore[COUNTER]), 0, stack.clock[1], stack.clock[0])
+    j, _ = select_action(st.qbuf[:n], st.valid[:n], st.explore, count, rng)
+    st.slot[f] = j
+    return st.acts[e - 1, s, j]
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _terminates(algo, node, x, stack, f, rng):
-    (E, cell, t_level, t_region, t_exit_state, t_exit_child, c_table, c_exit_action, acts,
-     n_acts, abstract, region_of, context, explore, alpha_p, gamma, ints, slot, vbuf, qbuf,
-     valid, scratch) = algo  # fmt: skip
-    m = node - ints[0]
+    st = algo
+    m = node - st.ints[N_ACTIONS]
     if m == 0:
         return False  # the top runs until the episode ends
-    e = t_level[c_table[m]]
-    if slot[f] == -1 and stack.child[f] == c_exit_action[m]:
+    e = st.t_level[st.c_table[m]]
+    if st.slot[f] == -1 and stack.child[f] == st.c_exit_action[m]:
         return True  # its exit was taken
     # it left its region (or a variable above changed) through an exit it did not choose
-    return context[e - 1, x] != context[e - 1, stack.x_start[f]]
+    return st.context[e - 1, x] != st.context[e - 1, stack.x_start[f]]
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _transition(algo, stack, f, child, r, discount, k, x_w, terminated, truncated):
-    (E, cell, t_level, t_region, t_exit_state, t_exit_child, c_table, c_exit_action, acts,
-     n_acts, abstract, region_of, context, explore, alpha_p, gamma, ints, slot, vbuf, qbuf,
-     valid, scratch) = algo  # fmt: skip
-    A = ints[0]
+    st = algo
+    A = st.ints[N_ACTIONS]
     m = stack.node[f] - A
-    j = slot[f]
-    if ints[1] == 0 or j < 0 or (truncated and child >= A):
+    j = st.slot[f]
+    if st.ints[LEARNING] == 0 or j < 0 or (truncated and child >= A):
         return r  # not learning; the exit step itself or a step in an unknown state; or a
         # child cut before its exit
-    t = c_table[m]
-    e = t_level[t]
+    t = st.c_table[m]
+    e = st.t_level[t]
+    context = st.context
     x_v = stack.x_choice[f]
     if m > 0 and (terminated or context[e - 1, x_w] != context[e - 1, stack.x_start[f]]):
         return r  # left through an exit the walk never saw here: no sample of this sub-MDP
-    s = abstract[e - 1, x_v]
+    s = st.abstract[e - 1, x_v]
     # per step, n is the index of the step just taken (the engine has already counted it)
-    alpha = schedule_value(alpha_p, counter_value(int(alpha_p[4]), 1, stack.clock[1],
+    alpha_p = st.alpha_p
+    alpha = schedule_value(alpha_p, counter_value(int(alpha_p[COUNTER]), 1, stack.clock[1],
                                                   stack.clock[0] - 1))  # fmt: skip
-    r_exit = gamma ** (k - 1) * scratch[0]
+    gamma = st.gamma
+    r_exit = gamma ** (k - 1) * st.scratch[LAST_REWARD]
     gk = gamma**k
     if not terminated:
-        _values_below(E, cell, t_level, t_region, t_exit_state, t_exit_child, c_table, acts,
-                      n_acts, abstract, region_of, vbuf, A, e, x_w)  # fmt: skip
-    first, last = (t, t + 1) if m == 0 or ints[2] == 0 else (1, t_level.shape[0])
+        _values_below(st, A, e, x_w)
+    t_level, t_region, E = st.t_level, st.t_region, st.E
+    first, last = (t, t + 1) if m == 0 or st.ints[ALL_EXITS] == 0 else (1, t_level.shape[0])
     for u in range(first, last):
         if t_level[u] != e or t_region[u] != t_region[t]:
             continue
-        idx = cell[u, s, j]
+        idx = st.cell[u, s, j]
         if idx < 0:
             continue
         target = r_exit
         if not terminated:
-            target += gk * _table_value(E, cell, t_level, t_exit_state, t_exit_child, c_table,
-                                        acts, n_acts, abstract, vbuf, A, u, x_w)  # fmt: skip
+            target += gk * _table_value(st, A, u, x_w)
         E[idx] += alpha * (target - E[idx])  # (H3)
     return r
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
 def _on_step(algo, stack, depth, x, a, r, x_next, terminated, rng):
-    algo[21][0] = r  # the reward of the latest primitive step: an exit step's r_exit
+    algo.scratch[LAST_REWARD] = r  # the reward of the latest primitive step: an exit's r_exit
 
 
 @nb.njit(**HOT_LOOP)
 def _all_values(algo, out):
-    (E, cell, t_level, t_region, t_exit_state, t_exit_child, c_table, c_exit_action, acts,
-     n_acts, abstract, region_of, context, explore, alpha_p, gamma, ints, slot, vbuf, qbuf,
-     valid, scratch) = algo  # fmt: skip
-    e = t_level[0]
+    A = algo.ints[N_ACTIONS]
+    e = algo.t_level[0]
     for x in range(out.shape[0]):
-        _values_below(E, cell, t_level, t_region, t_exit_state, t_exit_child, c_table, acts,
-                      n_acts, abstract, region_of, vbuf, ints[0], e, x)  # fmt: skip
-        out[x] = _table_value(E, cell, t_level, t_exit_state, t_exit_child, c_table, acts,
-                              n_acts, abstract, vbuf, ints[0], 0, x)  # fmt: skip
+        _values_below(algo, A, e, x)
+        out[x] = _table_value(algo, A, 0, x)
+
+
+@nb.njit(**HOT_LOOP)
+def _greedy_descent(algo, out):
+    """out[x] = the primitive action reached from the top in x when every controller takes its
+    greedy action by (H1) (the first maximum), and one at its exit state its exit; 0 where a
+    controller has no learned action (a state the walk never left)."""
+    A = algo.ints[N_ACTIONS]
+    for x in range(out.shape[0]):
+        node = A
+        while node >= A:
+            m = node - A
+            t = algo.c_table[m]
+            e = algo.t_level[t]
+            s = algo.abstract[e - 1, x]
+            if m > 0 and s == algo.t_exit_state[t]:
+                node = algo.c_exit_action[m]
+                continue
+            if not _action_values(algo, A, t, e, s, x):
+                node = 0
+                break
+            best = -1
+            for j in range(algo.n_acts[e - 1, s]):
+                if algo.valid[j] and (best < 0 or algo.qbuf[j] > algo.qbuf[best]):
+                    best = j
+            node = algo.acts[e - 1, s, best]
+        out[x] = node
 
 
 _ENGINE = engine("hexq", _choose, _terminates, _transition, _on_step)
@@ -338,15 +371,16 @@ class HEXQ:
         self.all_exits = all_exits
         self.tables = compile_hierarchy(hierarchy)
         self.E: np.ndarray | None = None
-        self._algo: tuple | None = None
+        self._clock = np.zeros(2, np.int64)  # [steps, episodes], kept by reset=False
+        self._unknown_steps = 0
 
     @property
     def unknown_steps(self) -> int:
         """Primitive steps of the last learn() or evaluate() taken in abstract states the
         discovery walk never left: there HEXQ has no actions and steps at random."""
-        if self._algo is None:
+        if self.E is None:
             raise ConfigError("the agent has not learned yet; call learn() first")
-        return int(self._algo[21][1])
+        return self._unknown_steps
 
     @property
     def stored_values(self) -> int:
@@ -359,70 +393,138 @@ class HEXQ:
         counts = (tb.cell >= 0).sum(axis=(1, 2))
         return {int(e): int(counts[tb.t_level == e].sum()) for e in np.unique(tb.t_level)}
 
-    def _state(self, exploration: Exploration, learning: bool, depth: int) -> tuple:
+    def _state(self, exploration: Exploration, learning: bool) -> HEXQState:
         tb = self.tables
         assert self.E is not None
-        return (self.E, tb.cell, tb.t_level, tb.t_region, tb.t_exit_state, tb.t_exit_child,
-                tb.c_table, tb.c_exit_action, tb.acts, tb.n_acts, tb.abstract, tb.region_of,
-                tb.context, exploration.as_array(), check_alpha(self.alpha).as_array(),
-                float(self.gamma),
-                np.array([self.hierarchy.n_actions, learning, self.all_exits], np.int64),
-                np.zeros(depth, np.int64), np.zeros(tb.t_level.shape[0]),
-                np.zeros(tb.acts.shape[2]), np.zeros(tb.acts.shape[2], np.bool_),
-                np.zeros(2))  # fmt: skip
+        ints = np.zeros(N_INTS, np.int64)
+        ints[[N_ACTIONS, LEARNING, ALL_EXITS]] = (self.hierarchy.n_actions, learning,
+                                                  self.all_exits)  # fmt: skip
+        return HEXQState(
+            E=self.E,
+            cell=tb.cell,
+            t_level=tb.t_level,
+            t_region=tb.t_region,
+            t_exit_state=tb.t_exit_state,
+            t_exit_child=tb.t_exit_child,
+            c_table=tb.c_table,
+            c_exit_action=tb.c_exit_action,
+            acts=tb.acts,
+            n_acts=tb.n_acts,
+            abstract=tb.abstract,
+            region_of=tb.region_of,
+            context=tb.context,
+            explore=exploration.as_array(),
+            alpha_p=check_alpha(self.alpha).as_array(),
+            gamma=float(self.gamma),
+            ints=ints,
+            slot=np.zeros(self.hierarchy.depth + 1, np.int64),
+            vbuf=np.zeros(tb.t_level.shape[0]),
+            qbuf=np.zeros(tb.acts.shape[2]),
+            valid=np.zeros(tb.acts.shape[2], np.bool_),
+            scratch=np.zeros(N_SCRATCH),
+        )
 
-    def _check(self, model: TabularModel) -> None:
-        if not isinstance(model, TabularModel):
-            raise ConfigError(
-                "HEXQ runs on a TabularModel; build one with TabularModel.from_gymnasium(...) "
-                "or an hrlkit env's model()"
-            )
+    def _world(self, world: Any) -> tuple[Any, tuple[int, int]]:
+        """The world as the hierarchy's flat states see it, and its shape: a Gymnasium env with
+        a MultiDiscrete observation (as :func:`~hrlkit.agents.hexq.discover` takes it) is
+        stepped with each observation turned into its flat index, the state id of the
+        hierarchy discovered on it. ConfigError if the shape is not the hierarchy's."""
         h = self.hierarchy
-        if (model.n_states, model.n_actions) != (h.n_states, h.n_actions):
+        world = _flat_observations(world, h)
+        shape = world_shape(world, "HEXQ")
+        if shape != (h.n_states, h.n_actions):
             raise ConfigError(
-                f"the model has {model.n_states} states and {model.n_actions} actions but the "
-                f"hierarchy was discovered on {h.n_states} and {h.n_actions}; discover it on "
-                "this model"
+                f"the world has {shape[0]} states and {shape[1]} actions but the hierarchy was "
+                f"discovered on {h.n_states} and {h.n_actions}; discover it on this world"
             )
+        return world, shape
 
     def learn(
-        self, model: TabularModel, steps: int, seed: int | np.random.Generator = 0
+        self,
+        world: Any,
+        steps: int | None = None,
+        *,
+        episodes: int | None = None,
+        seed: int | np.random.Generator,
+        reset: bool = True,
     ) -> LearnResult:
-        """Learn for ``steps`` primitive steps on ``model`` with the compiled engine."""
-        self._check(model)
-        if not isinstance(steps, int | np.integer) or steps < 1:
-            raise ConfigError(f"steps={steps!r} must be a positive integer")
-        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-        self.E = np.full(self.tables.n_cells, float(self.init))
-        depth = self.hierarchy.depth + 1
-        self._algo = self._state(self.exploration, True, depth)
-        return _ENGINE.learn(model, self._algo, model.n_actions, float(self.gamma), steps, depth,
-                             rng)  # fmt: skip
+        """Learn on ``world`` until ``steps`` primitive steps are spent or ``episodes``
+        episodes have ended: a TabularModel, a Gymnasium env with Discrete spaces, or the env
+        with MultiDiscrete observations the hierarchy was discovered on. With ``reset=False``
+        learning continues from E, and the schedules from the steps and episodes so far."""
+        world, _ = self._world(world)
+        _, n_steps, n_episodes, rng = check_learn("HEXQ", world, steps, episodes, seed)
+        if reset or self.E is None:
+            self.E = np.full(self.tables.n_cells, float(self.init))
+            self._clock = np.zeros(2, np.int64)
+        algo = self._state(self.exploration, True)
+        result = _ENGINE.learn(world, algo, self.hierarchy.n_actions, float(self.gamma),
+                               n_steps, self.hierarchy.depth + 1, rng, n_episodes,
+                               self._clock)  # fmt: skip
+        self._unknown_steps = int(algo.scratch[UNKNOWN_STEPS])
+        return result
 
-    def evaluate(
-        self, model: TabularModel, episodes: int, seed: int | np.random.Generator = 0,
-        max_steps: int = 10_000,
-    ) -> LearnResult:  # fmt: skip
-        """Run the greedy hierarchical policy for ``episodes`` episodes without learning (each
-        cut after ``max_steps`` steps, a policy that never ends being possible early on)."""
+    def greedy_policy(self) -> np.ndarray:
+        """The hierarchically greedy policy: per state, the primitive action reached by
+        descending from the top with every controller taking its greedy action by (H1) (the
+        first maximum) and the exit at its exit state, as action ids, shape [n_states]. In a
+        state the discovery walk never left HEXQ has no learned action (it steps at random
+        there, :attr:`unknown_steps`): 0."""
         if self.E is None:
             raise ConfigError("the agent has not learned yet; call learn() first")
-        self._check(model)
-        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-        depth = self.hierarchy.depth + 1
-        algo = self._algo = self._state(Greedy(), False, depth)
-        returns, lengths = np.zeros(episodes), np.zeros(episodes, np.int64)
-        status = np.zeros(episodes, np.int64)
-        n, steps = _ENGINE(model.arrays(), algo, model.n_actions, model.n_actions,
-                           float(self.gamma), max_steps, episodes, episodes * max_steps,
-                           CallStack.empty(depth), rng, returns, lengths, status)  # fmt: skip
-        ended = status[:n] == EPISODE_TERMINATED
-        return LearnResult(returns[:n], lengths[:n], ended, int(steps), 0.0)
+        out = np.zeros(self.hierarchy.n_states, np.int64)
+        _greedy_descent(self._state(Greedy(), False), out)
+        return out
+
+    def evaluate(
+        self,
+        world: Any,
+        episodes: int,
+        *,
+        seed: int | np.random.Generator,
+        max_steps: int = 10_000,
+    ) -> LearnResult:
+        """Run the greedy hierarchical policy for ``episodes`` episodes without learning (each
+        cut after ``max_steps`` steps, a policy that never ends being possible early on); E,
+        the clock and the schedules are left as they are."""
+        world, _ = self._world(world)
+        _, n, rng = check_evaluate("HEXQ", world, episodes, seed, max_steps)
+        if self.E is None:
+            raise ConfigError("the agent has not learned yet; call learn() first")
+        algo = self._state(Greedy(), False)
+        result = _ENGINE.learn(cut_episodes(world, max_steps), algo, self.hierarchy.n_actions,
+                               float(self.gamma), n * max_steps, self.hierarchy.depth + 1, rng,
+                               n)  # fmt: skip
+        self._unknown_steps = int(algo.scratch[UNKNOWN_STEPS])
+        return result
 
     def value(self) -> np.ndarray:
         """V(top, x) for every state x by the decomposition (H1-H2)."""
-        if self._algo is None:
+        if self.E is None:
             raise ConfigError("the agent has not learned yet; call learn() first")
         out = np.zeros(self.hierarchy.n_states)
-        _all_values(self._algo, out)
+        _all_values(self._state(self.exploration, False), out)
         return out
+
+
+def _flat_observations(world: Any, h: Hierarchy) -> Any:
+    """``world`` itself, or for a Gymnasium env with a MultiDiscrete observation the env whose
+    observation is its flat index (the encoding of :func:`~hrlkit.agents.hexq.discover`);
+    ConfigError if ``h`` was discovered on other variables."""
+    if isinstance(world, TabularModel) or not hasattr(world, "observation_space"):
+        return world
+    import gymnasium as gym
+
+    space = world.observation_space
+    if not isinstance(space, gym.spaces.MultiDiscrete):
+        return world
+    nvec = tuple(int(n) for n in np.ravel(space.nvec))
+    grid = np.indices(nvec).reshape(len(nvec), -1).T
+    if h.factors.shape != grid.shape or not np.array_equal(h.factors, grid):
+        raise ConfigError(
+            f"the hierarchy was not discovered on this env's observations {space}; discover "
+            "it on this env (hrlkit.agents.hexq.discover(env, ...))"
+        )
+    index, _ = env_index(world, None)
+    flat = gym.spaces.Discrete(int(np.prod(nvec)))
+    return gym.wrappers.TransformObservation(world, index, flat)
