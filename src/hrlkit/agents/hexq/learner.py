@@ -459,8 +459,8 @@ class HEXQ:
             self._clock = np.zeros(2, np.int64)
         algo = self._state(self.exploration, True)
         result = _ENGINE.learn(world, algo, self.hierarchy.n_actions, float(self.gamma),
-                               n_steps, self.hierarchy.depth + 1, rng, n_episodes,
-                               self._clock)  # fmt: skip
+                               n_steps, self.hierarchy.depth + 1, rng, episodes=n_episodes,
+                               clock=self._clock)  # fmt: skip
         self._unknown_steps = int(algo.scratch[UNKNOWN_STEPS])
         return result
 
@@ -494,7 +494,7 @@ class HEXQ:
         algo = self._state(Greedy(), False)
         result = _ENGINE.learn(cut_episodes(world, max_steps), algo, self.hierarchy.n_actions,
                                float(self.gamma), n * max_steps, self.hierarchy.depth + 1, rng,
-                               n)  # fmt: skip
+                               episodes=n)  # fmt: skip
         self._unknown_steps = int(algo.scratch[UNKNOWN_STEPS])
         return result
 

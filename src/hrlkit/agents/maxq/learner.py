@@ -421,7 +421,8 @@ class MAXQQ:
         )
         g = self.compiled
         return _ENGINE.learn(world, self._algo, g.root, float(self.gamma), n_steps,
-                             g.children.shape[0] + 1, rng, n_episodes, self._clock)  # fmt: skip
+                             g.children.shape[0] + 1, rng, episodes=n_episodes,
+                             clock=self._clock)  # fmt: skip
 
     def _start(self, n_states: int, n_actions: int) -> None:
         """Compile the graph for the world and start every table afresh, and the clock."""
@@ -526,7 +527,7 @@ class MAXQQ:
             decisions=np.zeros(M, np.int64),
         )
         return _ENGINE.learn(cut_episodes(world, max_steps), greedy, self.compiled.root,
-                             float(self.gamma), n * max_steps, M + 1, rng, n)  # fmt: skip
+                             float(self.gamma), n * max_steps, M + 1, rng, episodes=n)  # fmt: skip
 
     def _check(self, g: CompiledGraph) -> None:
         """Hook for variants that restrict the graph (MAXQ-0 has no pseudo-rewards)."""
