@@ -106,10 +106,13 @@ def test_multidiscrete_env_gives_the_same_hierarchy():
     h = discover(LampEnv(), steps=5_000, seed=0)
     assert h.n_states == 10 and h.order == (0, 1)
     assert h.levels[0].exits == ((3, PRESS), (4, PRESS))
-    agent = HEXQ(h, alpha=1.0)
-    agent.learn(_lamp_model(), steps=5_000, seed=0)
     v_star = value_iteration(_lamp_model(), 1.0).max(axis=1)
-    np.testing.assert_allclose(agent.value()[0::2], v_star[0::2])  # lamp off: 5 + cell
+    for world in (_lamp_model(), LampEnv()):  # HEXQ learns on the env it was discovered on too
+        agent = HEXQ(h, alpha=1.0)
+        agent.learn(world, steps=5_000, seed=0)
+        np.testing.assert_allclose(agent.value()[0::2], v_star[0::2])  # lamp off: 5 + cell
+    assert agent.evaluate(LampEnv(), 3, seed=0).terminated.all()
+    assert agent.greedy_policy()[0::2].tolist() == [RIGHT] * 4 + [PRESS]
 
 
 def test_chi2_test_against_known_values():
