@@ -44,7 +44,6 @@ from hrlkit.agents.maxq.state import (
     CACHED_NODE,
     CACHED_STATE,
     EPISODE,
-    LEARNING,
     N_ACTIONS,
     N_INTS,
     POLLING,
@@ -81,96 +80,98 @@ from hrlkit.core.schedules import (
 )
 from hrlkit.errors import ConfigError
 
-# The hooks read the learner's state (``algo``, a MAXQState) by name; every helper below is
-# inlined into the engine.
+# The arrays of ``algo`` (a MAXQState, :mod:`hrlkit.agents.maxq.state`) are passed to the
+# implementations one by one, as the hooks below read them by name.
 
 
 @nb.njit(cache=True, inline="always")
-def _node_value(st, m, s):
+def _node_value(C, Ct, V, cell, vcell, children, n_children, terminal, vbuf, ints, m, s):
     """V(i, s) of composite node i = A + m, assuming vbuf holds its composite children's values."""
-    A = st.ints[N_ACTIONS]
-    if st.terminal[s, m]:
+    A = ints[N_ACTIONS]
+    if terminal[s, m]:
         return 0.0
     best = -np.inf
     value = 0.0
-    for j in range(st.n_children[m]):
-        c = st.children[m, j]
-        if c >= A and st.terminal[s, c - A]:
+    for j in range(n_children[m]):
+        c = children[m, j]
+        if c >= A and terminal[s, c - A]:
             continue
-        v = st.V[st.vcell[s, c]] if c < A else st.vbuf[c - A]
-        idx = st.cell[m, s, j]
+        v = V[vcell[s, c]] if c < A else vbuf[c - A]
+        idx = cell[m, s, j]
         internal = v
         if idx >= 0:
-            internal += st.Ct[idx]
+            internal += Ct[idx]
         if internal > best:  # π_i(s) by C̃; its value by C (Dietterich Eq. 8)
             best = internal
             value = internal
-            if st.ints[SEPARATE_C_TILDE] and idx >= 0:  # C̃ is a separate table: value by C
-                value = v + st.C[idx]
+            if ints[SEPARATE_C_TILDE] and idx >= 0:  # C̃ is a separate table: the value is by C
+                value = v + C[idx]
     return value
 
 
 @nb.njit(cache=True, inline="always")
-def _child_q(st, A, m, j, s):
+def _child_q(Ct, V, cell, vcell, children, vbuf, A, m, j, s):
     """V(a_j, s) + C̃(i, s, a_j) for child a_j of node A + m (Dietterich Eq. 7)."""
-    c = st.children[m, j]
-    v = st.V[st.vcell[s, c]] if c < A else st.vbuf[c - A]
-    idx = st.cell[m, s, j]
-    return v + (st.Ct[idx] if idx >= 0 else 0.0)
+    c = children[m, j]
+    v = V[vcell[s, c]] if c < A else vbuf[c - A]
+    idx = cell[m, s, j]
+    return v + (Ct[idx] if idx >= 0 else 0.0)
 
 
 @nb.njit(cache=True, inline="always")
-def _child_values(st, m, s):
+def _child_values(C, Ct, V, cell, vcell, children, n_children, terminal, order, vbuf, qbuf,
+                  valid, ints, m, s):  # fmt: skip
     """qbuf[j] = V(a_j, s) + C̃(i, s, a_j) and valid[j] for the children a_j of node A + m,
     after filling vbuf with V(d, s) for its composite descendants d, bottom-up."""
-    A = st.ints[N_ACTIONS]
-    for q in range(st.order.shape[1]):
-        d = st.order[m, q]
+    A = ints[N_ACTIONS]
+    for q in range(order.shape[1]):
+        d = order[m, q]
         if d < 0:
             break
-        st.vbuf[d - A] = _node_value(st, d - A, s)
-    for j in range(st.n_children[m]):
-        c = st.children[m, j]
-        st.valid[j] = c < A or not st.terminal[s, c - A]
-        st.qbuf[j] = _child_q(st, A, m, j, s)
+        vbuf[d - A] = _node_value(C, Ct, V, cell, vcell, children, n_children, terminal, vbuf,
+                                  ints, d - A, s)  # fmt: skip
+    for j in range(n_children[m]):
+        c = children[m, j]
+        valid[j] = c < A or not terminal[s, c - A]
+        qbuf[j] = _child_q(Ct, V, cell, vcell, children, vbuf, A, m, j, s)
 
 
-@nb.njit(**HOT_LOOP, forceinline=True)
-def _choose(algo, node, x, stack, f, rng):
-    st = algo
-    state = st.state
-    clock = stack.clock
-    if state[EPISODE] != clock[1]:  # a new episode: its trajectory starts afresh
-        state[EPISODE] = clock[1]
-        state[POSITION] = 0
-    A = st.ints[N_ACTIONS]
+@nb.njit(cache=True, inline="always")
+def _choose_impl(C, Ct, V, cell, vcell, children, n_children, terminal, order, explore, ints,
+                 state, start_pos, slot, vbuf, qbuf, valid, work, beta, decisions, clock, node,
+                 x, f, rng):  # fmt: skip
+    A = ints[N_ACTIONS]
     m = node - A
-    st.start_pos[f] = state[POSITION]
-    if node == st.ints[ROOT]:
+    start_pos[f] = state[POSITION]
+    if node == ints[ROOT]:
         state[ROOT_CHOSE_AT] = clock[0]
-    if state[CACHED_NODE] != node or state[CACHED_STATE] != x:  # else qbuf holds them already
-        _child_values(st, m, x)
-    n = st.n_children[m]
-    st.decisions[m] += 1  # every choice counts, re-choices after a polling interrupt too
-    count = counter_value(int(st.explore[m, COUNTER]), st.decisions[m], clock[1], clock[0])
-    value = schedule_value_cached(st.explore[m], count, st.beta[m])
-    j, _ = select_action_with(st.qbuf[:n], st.valid[:n], int(st.explore[m, EXPLORATION_KIND]),
-                              value, st.work, rng)  # fmt: skip
-    st.slot[f] = j
-    return st.children[m, j]
+    # unless the last transition left them in qbuf
+    if state[CACHED_NODE] != node or state[CACHED_STATE] != x:
+        _child_values(C, Ct, V, cell, vcell, children, n_children, terminal, order, vbuf, qbuf,
+                      valid, ints, m, x)  # fmt: skip
+    n = n_children[m]
+    decisions[m] += 1  # every choice counts, re-choices after a polling interrupt too
+    count = counter_value(int(explore[m, COUNTER]), decisions[m], clock[1], clock[0])
+    value = schedule_value_cached(explore[m], count, beta[m])
+    j, _ = select_action_with(
+        qbuf[:n], valid[:n], int(explore[m, EXPLORATION_KIND]), value, work, rng
+    )
+    slot[f] = j
+    return children[m, j]
 
 
-@nb.njit(**HOT_LOOP, forceinline=True)
-def _terminates(algo, node, x, stack, f, rng):
-    st = algo
-    A = st.ints[N_ACTIONS]
+@nb.njit(cache=True, inline="always")
+def _terminates_impl(terminal, ints, L_p, state, nodes, clock, x, f):
+    A = ints[N_ACTIONS]
     # a subtask ends when it or any subtask above it on the stack terminates (Dietterich §3)
     for g in range(f + 1):
-        if st.terminal[x, stack.node[g] - A]:
+        if terminal[x, nodes[g] - A]:
             return True
-    clock = stack.clock
-    return (st.ints[POLLING] != 0 and f > 0
-            and clock[0] - st.state[ROOT_CHOSE_AT] >= schedule_value(st.L_p, clock[1]))  # fmt: skip
+    return (
+        ints[POLLING] != 0
+        and f > 0
+        and clock[0] - state[ROOT_CHOSE_AT] >= schedule_value(L_p, clock[1])
+    )
 
 
 @nb.njit(cache=True, inline="always")
@@ -179,62 +180,86 @@ def _discount(gamma, n):
     return 1.0 if gamma == 1.0 else gamma**n
 
 
-@nb.njit(**HOT_LOOP, forceinline=True)
-def _transition(algo, stack, f, child, r, discount, k, x_w, terminated, truncated):
-    st = algo
-    if st.ints[LEARNING] == 0:
-        return r  # evaluation: the tables stay as they are
-    C, Ct, V, state, cell = st.C, st.Ct, st.V, st.state, st.cell
-    clock = stack.clock
-    A = st.ints[N_ACTIONS]
-    m = stack.node[f] - A
-    j = st.slot[f]
+@nb.njit(cache=True, inline="always")
+def _transition_impl(C, Ct, V, cell, vcell, children, n_children, terminal, pseudo, order,
+                     alpha_p, ints, gamma, state, traj, start_pos, slot, vbuf, qbuf, valid,
+                     clock, nodes, x_choice, f, child, r, x_w, terminated):  # fmt: skip
+    A = ints[N_ACTIONS]
+    m = nodes[f] - A
+    j = slot[f]
     # per step, n is the index of the step just taken (the engine has already counted it)
-    alpha_p = st.alpha_p
-    alpha = schedule_value(alpha_p, counter_value(int(alpha_p[COUNTER]), 1, clock[1],
-                                                  clock[0] - 1))  # fmt: skip
+    alpha = schedule_value(alpha_p, counter_value(int(alpha_p[COUNTER]), 1, clock[1], clock[0] - 1))
     state[CACHED_NODE] = -1  # the values change: qbuf no longer holds any node's
     if child < A:
-        vi = st.vcell[stack.x_choice[f], child]
+        vi = vcell[x_choice[f], child]
         V[vi] += alpha * (r - V[vi])  # V(a, s) ← (1-α)·V(a, s) + α·r  (Dietterich Table 4)
-    if terminated or st.terminal[x_w, m]:
-        target, target_t = 0.0, st.pseudo[m, x_w]
-    elif child >= A and not st.terminal[x_w, child - A]:
+    if terminated or terminal[x_w, m]:
+        target, target_t = 0.0, pseudo[m, x_w]
+    elif child >= A and not terminal[x_w, child - A]:
         # interrupted (polling, or the episode was cut): a would continue from s'
         idx = cell[m, x_w, j]
         target = C[idx] if idx >= 0 else 0.0
         target_t = Ct[idx] if idx >= 0 else 0.0
     else:
-        _child_values(st, m, x_w)
+        _child_values(C, Ct, V, cell, vcell, children, n_children, terminal, order, vbuf,
+                      qbuf, valid, ints, m, x_w)  # fmt: skip
         state[CACHED_NODE] = A + m
         state[CACHED_STATE] = x_w
-        qbuf, valid = st.qbuf, st.valid
         best = -1
-        for b in range(st.n_children[m]):  # a* = argmax_a' [C̃(i, s', a') + V(a', s')]
+        for b in range(n_children[m]):  # a* = argmax_a' [C̃(i, s', a') + V(a', s')]
             if valid[b] and (best < 0 or qbuf[b] > qbuf[best]):
                 best = b
-        c = st.children[m, best]
-        v = V[st.vcell[x_w, c]] if c < A else st.vbuf[c - A]
+        c = children[m, best]
+        v = V[vcell[x_w, c]] if c < A else vbuf[c - A]
         idx = cell[m, x_w, best]
         target = v + (C[idx] if idx >= 0 else 0.0)
         target_t = v + (Ct[idx] if idx >= 0 else 0.0)
     end = state[POSITION]  # the child ran over trajectory positions start_pos[f] .. end-1
-    first = st.start_pos[f]
-    last = end - 1 if st.ints[ALL_STATES] else first
-    separate = st.ints[SEPARATE_C_TILDE]
-    gamma = st.gamma
-    traj = st.traj
+    first = start_pos[f]
+    last = end - 1 if ints[ALL_STATES] else first
     for p in range(last, first - 1, -1):
         idx = cell[m, traj[p], j]
         if idx < 0:
             continue
         g = _discount(gamma, end - p)
         C[idx] += alpha * (g * target - C[idx])  # Dietterich Table 4, C update
-        if separate:
+        if ints[SEPARATE_C_TILDE]:
             Ct[idx] += alpha * (g * target_t - Ct[idx])  # Table 4, C̃ update (R̃ in target_t)
     if state[CACHED_NODE] >= 0:  # of the values at s', only C̃(i, s', a) can have changed
-        st.qbuf[j] = _child_q(st, A, m, j, x_w)
+        qbuf[j] = _child_q(Ct, V, cell, vcell, children, vbuf, A, m, j, x_w)
     return r
+
+
+# The engine's hooks read ``algo`` (a MAXQState) by name and pass the arrays on to the
+# implementations above (inlined, as the hooks are into the engine).
+
+
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _choose(algo, node, x, stack, f, rng):
+    if algo.state[EPISODE] != stack.clock[1]:  # a new episode: its trajectory starts afresh
+        algo.state[EPISODE] = stack.clock[1]
+        algo.state[POSITION] = 0
+    return _choose_impl(algo.C, algo.Ct, algo.V, algo.cell, algo.vcell, algo.children,
+                        algo.n_children, algo.terminal, algo.order, algo.explore, algo.ints,
+                        algo.state, algo.start_pos, algo.slot, algo.vbuf, algo.qbuf, algo.valid,
+                        algo.work, algo.beta, algo.decisions, stack.clock, node, x, f,
+                        rng)  # fmt: skip
+
+
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _terminates(algo, node, x, stack, f, rng):
+    return _terminates_impl(
+        algo.terminal, algo.ints, algo.L_p, algo.state, stack.node, stack.clock, x, f
+    )
+
+
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _transition(algo, stack, f, child, r, discount, k, x_w, terminated, truncated):
+    return _transition_impl(algo.C, algo.Ct, algo.V, algo.cell, algo.vcell, algo.children,
+                            algo.n_children, algo.terminal, algo.pseudo, algo.order, algo.alpha_p,
+                            algo.ints, algo.gamma, algo.state, algo.traj, algo.start_pos,
+                            algo.slot, algo.vbuf, algo.qbuf, algo.valid, stack.clock, stack.node,
+                            stack.x_choice, f, child, r, x_w, terminated)  # fmt: skip
 
 
 @nb.njit(**HOT_LOOP, forceinline=True)
@@ -248,36 +273,48 @@ def _on_step(algo, stack, depth, x, a, r, x_next, terminated, rng):
 def _all_values(algo, m, out):
     algo.state[CACHED_NODE] = -1  # qbuf is overwritten here
     for s in range(out.shape[0]):
-        _child_values(algo, m, s)
-        out[s] = _node_value(algo, m, s)
+        _child_values(algo.C, algo.Ct, algo.V, algo.cell, algo.vcell, algo.children,
+                      algo.n_children, algo.terminal, algo.order, algo.vbuf, algo.qbuf, algo.valid,
+                      algo.ints, m, s)  # fmt: skip
+        out[s] = _node_value(algo.C, algo.Ct, algo.V, algo.cell, algo.vcell, algo.children,
+                             algo.n_children, algo.terminal, algo.vbuf, algo.ints, m,
+                             s)  # fmt: skip
+
+
+@nb.njit(**HOT_LOOP, forceinline=True)
+def _transition_frozen(algo, stack, f, child, r, discount, k, x_w, terminated, truncated):
+    return r  # evaluation (the engine copy "maxq_greedy"): nothing is learned
 
 
 @nb.njit(**HOT_LOOP)
 def _greedy_descent(algo, out):
     """out[s] = the primitive action reached from the root in s when every node takes its
     greedy child, argmax_a [V(a, s) + C̃(i, s, a)] (the first maximum), among the children that
-    have not ended in s (all of them where none is left)."""
+    have not ended in s (among all of them where none is left)."""
     algo.state[CACHED_NODE] = -1  # qbuf is overwritten here
     A = algo.ints[N_ACTIONS]
+    qbuf, valid = algo.qbuf, algo.valid
     for s in range(out.shape[0]):
         node = algo.ints[ROOT]
         while node >= A:
             m = node - A
-            _child_values(algo, m, s)
-            best = -1
+            _child_values(algo.C, algo.Ct, algo.V, algo.cell, algo.vcell, algo.children,
+                          algo.n_children, algo.terminal, algo.order, algo.vbuf, qbuf, valid,
+                          algo.ints, m, s)  # fmt: skip
+            n = algo.n_children[m]
             any_valid = False
-            for j in range(algo.n_children[m]):
-                any_valid = any_valid or algo.valid[j]
-            for j in range(algo.n_children[m]):
-                if (algo.valid[j] or not any_valid) and (
-                    best < 0 or algo.qbuf[j] > algo.qbuf[best]
-                ):
+            for j in range(n):
+                any_valid = any_valid or valid[j]
+            best = -1
+            for j in range(n):
+                if (valid[j] or not any_valid) and (best < 0 or qbuf[j] > qbuf[best]):
                     best = j
             node = algo.children[m, best]
         out[s] = node
 
 
 _ENGINE = engine("maxq", _choose, _terminates, _transition, _on_step)
+_GREEDY = engine("maxq_greedy", _choose, _terminates, _transition_frozen, _on_step)
 
 
 class MAXQQ:
@@ -438,8 +475,8 @@ class MAXQQ:
         polling = self.polling is not None
         L = as_schedule(self.polling, "polling") if polling else Schedule(1.0)
         ints = np.zeros(N_INTS, np.int64)
-        ints[[N_ACTIONS, ROOT, SEPARATE_C_TILDE, ALL_STATES, POLLING, LEARNING]] = (
-            g.n_actions, g.root, g.has_pseudo_rewards, self.all_states, polling, True
+        ints[[N_ACTIONS, ROOT, SEPARATE_C_TILDE, ALL_STATES, POLLING]] = (
+            g.n_actions, g.root, g.has_pseudo_rewards, self.all_states, polling
         )  # fmt: skip
         self._clock = np.zeros(2, np.int64)  # [steps, episodes]
         self._algo = MAXQState(
@@ -508,13 +545,10 @@ class MAXQQ:
                 f"this world has {shape[0]} and {shape[1]}"
             )
         M, K = algo.children.shape
-        ints = algo.ints.copy()
-        ints[LEARNING] = 0
         L = schedule_value(algo.L_p, float(self._clock[1]))
         greedy = algo._replace(
             explore=np.tile(Greedy().as_array(), (M, 1)),
             L_p=Schedule(L).as_array(),
-            ints=ints,
             state=np.array([-1, 0, 0, -1, -1], np.int64),
             traj=np.zeros(max_steps + 1, np.int64),
             start_pos=np.zeros(M + 1, np.int64),
@@ -526,7 +560,7 @@ class MAXQQ:
             beta=np.tile([np.nan, 0.0, 0.0], (M, 1)),
             decisions=np.zeros(M, np.int64),
         )
-        return _ENGINE.learn(cut_episodes(world, max_steps), greedy, self.compiled.root,
+        return _GREEDY.learn(cut_episodes(world, max_steps), greedy, self.compiled.root,
                              float(self.gamma), n * max_steps, M + 1, rng, episodes=n)  # fmt: skip
 
     def _check(self, g: CompiledGraph) -> None:

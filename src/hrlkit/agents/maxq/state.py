@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 # indices into MAXQState.ints (int64)
-N_ACTIONS, ROOT, SEPARATE_C_TILDE, ALL_STATES, POLLING, LEARNING, N_INTS = range(7)
+N_ACTIONS, ROOT, SEPARATE_C_TILDE, ALL_STATES, POLLING, N_INTS = range(6)
 # indices into MAXQState.state (int64): the episode the trajectory belongs to, the position of
 # the next step in it, the step of the root's last choice, and the node and state whose child
 # values qbuf/valid hold (node -1: none)
