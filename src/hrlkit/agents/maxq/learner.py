@@ -336,6 +336,11 @@ class MAXQQ:
             greedy execution with polling (§6): after L steps since the root's last choice the
             stack below the root is interrupted. ``Schedule(L0, "linear", -d, limit=1,
             per="episode")`` is Dietterich's falling L.
+
+    It follows the agent protocol (:mod:`hrlkit.core.protocol`): :meth:`learn` on a
+    TabularModel or a Gymnasium env with Discrete spaces, :meth:`greedy_policy` (the primitive
+    action of the greedy descent from the root in every state) and :meth:`evaluate` (the
+    hierarchical policy, every node greedy, nothing learned).
     """
 
     def __init__(
