@@ -44,7 +44,6 @@ from typing import Any, NamedTuple
 import numba as nb
 import numpy as np
 
-from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.hexq.discovery import Hierarchy, env_index
 from hrlkit.agents.hexq.state import (
     ALL_EXITS,
@@ -57,9 +56,11 @@ from hrlkit.agents.hexq.state import (
     HEXQState,
 )
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value
+from hrlkit.core.checks import check_alpha, check_exploration
+from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_action
+from hrlkit.core.kernels import HOT_LOOP, counter_value
 from hrlkit.core.model import TabularModel, check_discount
 from hrlkit.core.protocol import check_evaluate, check_learn, cut_episodes, world_shape
 from hrlkit.core.schedules import COUNTER, Schedule, schedule_value

@@ -37,7 +37,6 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from hrlkit.agents.flat import check_alpha, check_exploration
 from hrlkit.agents.maxq.graph import CompiledGraph, TaskGraph
 from hrlkit.agents.maxq.state import (
     ALL_STATES,
@@ -54,7 +53,8 @@ from hrlkit.agents.maxq.state import (
     MAXQState,
 )
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.drivers import HOT_LOOP, LearnResult, counter_value
+from hrlkit.core.checks import check_alpha, check_exploration
+from hrlkit.core.drivers import LearnResult
 from hrlkit.core.execution import engine
 from hrlkit.core.exploration import (
     EXPLORATION_KIND,
@@ -63,6 +63,7 @@ from hrlkit.core.exploration import (
     Greedy,
     select_action_with,
 )
+from hrlkit.core.kernels import HOT_LOOP, counter_value
 from hrlkit.core.model import check_discount
 from hrlkit.core.protocol import (
     UNLIMITED_STEPS,
