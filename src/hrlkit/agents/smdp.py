@@ -16,7 +16,7 @@ from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_a
 from hrlkit.core.kernels import HOT_LOOP, counter_value, learning_rate
 from hrlkit.core.model import TabularModel, check_discount, reachable_states
 from hrlkit.core.protocol import UNLIMITED_STEPS, check_evaluate, check_learn
-from hrlkit.core.schedules import Schedule
+from hrlkit.core.schedules import COUNTER, Schedule
 from hrlkit.core.updates import intra_option_q_update, q_update
 from hrlkit.errors import ConfigError
 
@@ -40,7 +40,7 @@ class SMDPState(NamedTuple):
 def _choose(algo, node, x, stack, f, rng):
     n_actions = algo.Q.shape[1] - algo.policy.shape[0]
     if node == algo.Q.shape[1]:  # the root chooses among primitives and available options
-        n = counter_value(int(algo.explore[4]), 0, stack.clock[1], stack.clock[0])
+        n = counter_value(int(algo.explore[COUNTER]), 0, stack.clock[1], stack.clock[0])
         u, _ = select_action(algo.Q[x], algo.available[x], algo.explore, n, rng)
         if u < 0:
             raise ConfigError(

@@ -23,10 +23,10 @@ import numba as nb
 import numpy as np
 
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
-from hrlkit.core.exploration import select_action, select_any_action
+from hrlkit.core.exploration import EXPLORATION_KIND, select_action, select_any_action
 from hrlkit.core.kernels import HOT_LOOP, counter_value, sample_index_with
 from hrlkit.core.rng import draw, is_inlinable
-from hrlkit.core.schedules import schedule_value
+from hrlkit.core.schedules import COUNTER, KIND, START, schedule_value
 from hrlkit.core.updates import (
     Traces,
     peng_q_lambda_update,
@@ -118,10 +118,10 @@ def _learn_template(
     """The flat driver's loop; :func:`flat_driver` compiles a copy per run configuration, with
     ALGORITHM, EXPLORATION, ALPHA_CONSTANT, EXPLORE_CONSTANT, DETERMINISTIC, PCG64 and LEARN
     bound (LEARN False: the policy only, no update and no counter advanced)."""
-    alpha_counter = int(alpha_p[4])
-    explore_counter = int(explore_p[4])
-    alpha_constant = alpha_p[1]
-    explore_constant = explore_p[1]
+    alpha_counter = int(alpha_p[COUNTER])
+    explore_counter = int(explore_p[COUNTER])
+    alpha_constant = alpha_p[START]
+    explore_constant = explore_p[START]
     t0, e0 = clock[0], clock[1]  # steps and episodes of earlier calls: schedules continue
     t = 0
     episode = 0
@@ -252,9 +252,9 @@ def learn_compiled(
     start = time.perf_counter()
     driver = flat_driver(
         spec.algorithm,
-        int(spec.exploration[5]),
-        spec.alpha[0] == 0.0,
-        spec.exploration[0] == 0.0,
+        int(spec.exploration[EXPLORATION_KIND]),
+        spec.alpha[KIND] == 0.0,
+        spec.exploration[KIND] == 0.0,
         bool(np.all(n_outcomes <= 1)),
         is_inlinable(rng),
         learn,
@@ -329,7 +329,7 @@ def learn_python(
     check_discrete_env(env)
     tr = Traces.empty(*Q.shape)
     valid = np.ones(Q.shape[1], dtype=np.bool_)
-    alpha_counter, explore_counter = int(spec.alpha[4]), int(spec.exploration[4])
+    alpha_counter, explore_counter = int(spec.alpha[COUNTER]), int(spec.exploration[COUNTER])
     max_episodes = steps if episodes is None else episodes
     cut = steps if max_steps is None else max_steps
     returns: list[float] = []

@@ -8,7 +8,7 @@ import numpy as np
 
 from hrlkit.core import jit_cache  # noqa: F401  (before any cached njit: see its docstring)
 from hrlkit.core.rng import draw
-from hrlkit.core.schedules import PER_EPISODE, PER_VISIT, schedule_value
+from hrlkit.core.schedules import COUNTER, PER_EPISODE, PER_VISIT, schedule_value
 
 #: njit options of a hot loop that allocates nothing (every array comes from the caller and
 #: none is returned): no reference counting. Numba otherwise increments and decrements an
@@ -58,7 +58,7 @@ def learning_rate(alpha_p, visits, x, u, stack):
     """α for an update of (x, u) by a learner on the engine (``stack``'s clock), counting this
     update in ``visits`` when α is per visit. Per step, n is the index of the step just taken
     (the engine has already counted it), as in the flat drivers."""
-    counter = int(alpha_p[4])
+    counter = int(alpha_p[COUNTER])
     if counter == PER_VISIT:
         visits[x, u] += 1
     return schedule_value(

@@ -45,7 +45,7 @@ from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_a
 from hrlkit.core.kernels import HOT_LOOP, counter_value, learning_rate
 from hrlkit.core.model import check_discount
 from hrlkit.core.protocol import UNLIMITED_STEPS, check_evaluate, check_learn
-from hrlkit.core.schedules import Schedule
+from hrlkit.core.schedules import COUNTER, Schedule
 from hrlkit.core.updates import q_update
 from hrlkit.errors import ConfigError
 
@@ -106,7 +106,7 @@ def _settle(algo, x, stack, f, rng):
         e = algo.choice[cur[f]]
         j = x * E + e
         _back_up(algo, stack, acc[1], j)
-        n = counter_value(int(algo.explore[4]), 0, stack.clock[1], stack.clock[0])
+        n = counter_value(int(algo.explore[COUNTER]), 0, stack.clock[1], stack.clock[0])
         c, _ = select_action(algo.Q[j], algo.valid[e], algo.explore, n, rng)
         pending[0] = j
         pending[1] = c
