@@ -13,6 +13,7 @@ import numpy as np
 
 from hrlkit.envs.standup import StandUp
 from hrlkit.errors import ConfigError
+from hrlkit.runner.safeio import write_json
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,7 @@ class PhasePD:
 
     def save(self, path: Path) -> None:
         """Write the schedule as JSON."""
-        path.write_text(json.dumps(asdict(self), indent=2) + "\n")
+        write_json(Path(path), asdict(self))
 
     @classmethod
     def load(cls, path: Path) -> PhasePD:
@@ -229,7 +230,7 @@ class TriggeredPD:
 
     def save(self, path: Path) -> None:
         """Write the controller as JSON."""
-        path.write_text(json.dumps(asdict(self), indent=2) + "\n")
+        write_json(Path(path), asdict(self))
 
     @classmethod
     def load(cls, path: Path) -> TriggeredPD:

@@ -36,6 +36,7 @@ from hrlkit.experiments.base import (
     Task,
     TaskResult,
     headline_numbers,
+    scalar_sink,
 )
 from hrlkit.runner.safeio import write_text
 from hrlkit.stats import km_median, mean_ci95
@@ -191,6 +192,10 @@ def _expected_steps(env: AnimatWorld, goal: str) -> np.ndarray:
     if key not in _OPTIMAL:
         _OPTIMAL[key] = env.expected_steps(goal)
     return _OPTIMAL[key]
+
+
+#: metrics columns that are no learning curve: the x axis, the goal's name, the start cell
+_NOT_CURVES = ("trial", "goal", "start")
 
 
 class _Recorder:
@@ -359,11 +364,15 @@ class AnimatExperiment(Experiment):
         env = _env(cfg)
         agent = _agent(cfg, task.system)
         rec = _Recorder(env, cfg)
+        scalars = scalar_sink(checkpoint)
+        curves = [k for k in rec.rows if k not in _NOT_CURVES]
 
         def on_trial(trial: Trial, learner: NestedQ) -> None:
             rec(trial, learner)
             if checkpoint is not None:
                 checkpoint.progress(trial.trial + 1, cfg.trials)
+            if scalars is not None:  # --tensorboard: this trial's row, at its trial index
+                scalars(trial.trial, {k: rec.rows[k][-1] for k in curves}, x="trials")
 
         agent.learn(env, cfg.trials, rng, on_trial=on_trial, max_trial_steps=cfg.max_trial_steps)
         features = [

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import zlib
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
@@ -72,15 +73,36 @@ class TaskResult:
     timing: dict[str, float] = field(default_factory=dict)
 
 
+class Scalars(Protocol):
+    """Where a task reports the points of its learning curve as it makes them: the values
+    (name → number, the task's metrics columns) at ``step``, which counts ``x``
+    (``"trials"``, ``"env steps"`` or ``"episodes"``). The runner's (``--tensorboard``) writes
+    them to the task's TensorBoard event file."""
+
+    def __call__(self, step: int, values: Mapping[str, Any], x: str) -> None: ...
+
+    def columns(self, metrics: Mapping[str, Any], x: str, step: str | None = None) -> None:
+        """Every row of ``metrics`` at once, at the values of its column ``step``."""
+
+
 class Checkpoint(Protocol):
     """Periodic agent-state storage handed to long tasks by the runner; ``progress`` reports
-    how far the task is (the runner shows it beside the bar over tasks)."""
+    how far the task is (the runner shows it beside the bar over tasks); ``scalars`` is the
+    task's :class:`Scalars`, or None when nothing listens (see :func:`scalar_sink`)."""
+
+    scalars: Scalars | None
 
     def load(self) -> dict[str, Any] | None: ...
 
     def save(self, state: dict[str, Any]) -> None: ...
 
     def progress(self, done: int, total: int) -> None: ...
+
+
+def scalar_sink(checkpoint: Any) -> Scalars | None:
+    """The task's :class:`Scalars`, or None (no checkpoint, or no ``--tensorboard``): a task
+    reports its curve only when this is not None, so that it does no work for it otherwise."""
+    return getattr(checkpoint, "scalars", None) if checkpoint is not None else None
 
 
 class Experiment(ABC):

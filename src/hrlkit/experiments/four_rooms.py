@@ -44,9 +44,11 @@ from hrlkit.envs.four_rooms import FourRoomsEnv
 from hrlkit.experiments.base import (
     Experiment,
     ExperimentConfig,
+    Scalars,
     Task,
     TaskResult,
     claim_lines,
+    scalar_sink,
 )
 from hrlkit.runner.safeio import save_figure
 
@@ -225,10 +227,14 @@ class FourRooms(Experiment):
     def run_task(
         self, config: Any, task: Task, rng: np.random.Generator, checkpoint: Any = None
     ) -> TaskResult:
+        scalars = scalar_sink(checkpoint)
         if task.system == "value_learning":
-            return self._run_intra(config, rng)
+            return self._run_intra(config, rng, scalars)
         if task.system == "model_learning":
-            return self._run_models(config, task.condition, rng)
+            result = self._run_models(config, task.condition, rng)
+            if scalars is not None:  # one learning call: its readings once it returns
+                scalars.columns(result.metrics, "env steps", "steps")
+            return result
         model, options = _world(task.condition, False)
         agent = SMDPQLearning(
             [] if task.system == "A" else list(options),
@@ -238,14 +244,20 @@ class FourRooms(Experiment):
             primitives=task.system != "H",
         )
         result = agent.learn(model, steps=config.max_steps, seed=rng, episodes=config.episodes)
+        metrics = {"episode": np.arange(result.episodes), "length": result.lengths}
+        if scalars is not None:  # one compiled learning call: its episodes once it returns
+            scalars.columns(metrics, "episodes", "episode")
         return TaskResult(
-            metrics={"episode": np.arange(result.episodes), "length": result.lengths},
+            metrics=metrics,
             timing={"seconds": result.seconds, "steps": float(result.steps)},
         )
 
-    def _run_intra(self, config: Any, rng: np.random.Generator) -> TaskResult:
+    def _run_intra(
+        self, config: Any, rng: np.random.Generator, scalars: Scalars | None = None
+    ) -> TaskResult:
         """The three learners of part (b), each from the same seed: with a behaviour that
-        ignores Q, SMDP and intra-option learning over random options see the same episodes."""
+        ignores Q, SMDP and intra-option learning over random options see the same episodes.
+        Each error is reported to ``scalars`` (``--tensorboard``) as it is measured."""
         model, options = _world(config.intra_goal, True)
         truth = option_values(config.intra_goal, config.gamma)
         goal_state = _goal_state(config.intra_goal)
@@ -278,6 +290,8 @@ class FourRooms(Experiment):
                 seconds += result.seconds
                 episodes.append(episodes[-1] + result.episodes)
                 errors.append(rms_error(agent.Q, truth, goal_state))
+                if scalars is not None:
+                    scalars(episodes[-1], {f"rms_{system}": errors[-1]}, "episodes")
             metrics["episode"] = np.array(episodes)
             metrics[f"rms_{system}"] = np.array(errors)
             timing[f"steps_{system}"] = float(steps)

@@ -45,6 +45,7 @@ from hrlkit.experiments.base import (
     Task,
     TaskResult,
     claim_lines,
+    scalar_sink,
 )
 from hrlkit.runner.safeio import save_figure
 
@@ -150,7 +151,7 @@ class HamMaze(Experiment):
                 return float(policy_value(model, agent.greedy_policy(), config.gamma)[s0])
             return float(induced.policy_values(agent.greedy_choices())[s0])
 
-        return learning_curve(agent, model, checkpoints(config), rng, value)
+        return learning_curve(agent, model, checkpoints(config), rng, value, checkpoint)
 
     def summarize(self, config: Any, results: dict[str, TaskResult]) -> dict[str, Any]:
         optimal = optimal_values(config.move_probability, config.gamma)
@@ -257,12 +258,14 @@ class HamMaze(Experiment):
 
 def learning_curve(
     agent: Any, model: TabularModel, targets: np.ndarray, rng: np.random.Generator,
-    value: Callable[[], float],
+    value: Callable[[], float], checkpoint: Any = None,
 ) -> TaskResult:  # fmt: skip
     """Learn in chunks up to each of ``targets`` primitive steps (schedules carry on between
     chunks) and value the greedy policy exactly after each (``value()``): the metrics
-    ``steps``, ``value`` and ``goals_reached`` of a HAM experiment's task."""
+    ``steps``, ``value`` and ``goals_reached`` of a HAM experiment's task, each point also
+    reported to the checkpoint's scalars (``--tensorboard``) as it is made."""
     steps, values, episodes, seconds = [0], [], [0], 0.0
+    scalars = scalar_sink(checkpoint)
     for target in targets:
         result = agent.learn(model, steps=int(target) - steps[-1], seed=rng,
                              reset=steps[-1] == 0)  # fmt: skip
@@ -270,6 +273,8 @@ def learning_curve(
         steps.append(steps[-1] + result.steps)
         episodes.append(episodes[-1] + int(result.terminated.sum()))
         values.append(value())
+        if scalars is not None:
+            scalars(steps[-1], {"value": values[-1], "goals_reached": episodes[-1]}, "env steps")
     return TaskResult(
         metrics={
             "steps": np.array(steps[1:]),

@@ -145,7 +145,7 @@ class HamParr(Experiment):
                 return float(flat_policy_value(model, agent.greedy_policy(), config.gamma)[s0])
             return float(joint.start_value(joint.choices_from_table(agent.greedy_choices())))
 
-        result = learning_curve(agent, model, checkpoints(config), rng, value)
+        result = learning_curve(agent, model, checkpoints(config), rng, value, checkpoint)
         Q = agent.Q
         result.timing["values_updated"] = int(
             np.count_nonzero(np.isfinite(Q) & (agent.q_init != Q))

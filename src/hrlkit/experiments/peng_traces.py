@@ -23,7 +23,13 @@ from hrlkit.core.exploration import EpsilonGreedy
 from hrlkit.core.model import TabularModel, policy_value, value_iteration
 from hrlkit.envs.dietterich_taxi import DietterichTaxiEnv
 from hrlkit.envs.four_rooms import FourRoomsEnv
-from hrlkit.experiments.base import Experiment, ExperimentConfig, Task, TaskResult
+from hrlkit.experiments.base import (
+    Experiment,
+    ExperimentConfig,
+    Task,
+    TaskResult,
+    scalar_sink,
+)
 
 TRACES = ("replacing", "accumulating")
 WORLDS = {"taxi": 0.99, "rooms": 0.9}  # world: γ
@@ -74,6 +80,7 @@ class PengTraces(Experiment):
                             traces=task.system)  # fmt: skip
         marks = np.unique(np.linspace(0, config.steps, config.evaluations + 1)[1:].astype(int))
         steps, values, seconds = [0], [], 0.0
+        scalars = scalar_sink(checkpoint)
         for target in marks:
             result = agent.learn(model, steps=int(target) - steps[-1], seed=rng,
                                  reset=steps[-1] == 0)  # fmt: skip
@@ -81,6 +88,8 @@ class PengTraces(Experiment):
             steps.append(steps[-1] + result.steps)
             V = policy_value(model, agent.greedy_policy(), gamma)
             values.append(float(model.initial @ V))
+            if scalars is not None:  # --tensorboard: each evaluation as it is made
+                scalars(steps[-1], {"value": values[-1]}, "env steps")
         return TaskResult(
             metrics={"steps": np.array(steps[1:]), "value": np.array(values)},
             timing={"seconds": seconds, "steps": float(steps[-1])},

@@ -11,7 +11,13 @@ from hrlkit.agents.flat import QLearning
 from hrlkit.core.exploration import EpsilonGreedy
 from hrlkit.core.model import value_iteration
 from hrlkit.envs.q_example import STATES, QExampleEnv, arrows
-from hrlkit.experiments.base import Experiment, ExperimentConfig, Task, TaskResult
+from hrlkit.experiments.base import (
+    Experiment,
+    ExperimentConfig,
+    Task,
+    TaskResult,
+    scalar_sink,
+)
 
 
 class QExampleConfig(ExperimentConfig):
@@ -44,12 +50,17 @@ class QExample(Experiment):
         )
         result = agent.learn(QExampleEnv().model(), steps=config.steps, seed=rng)
         q = {_key(s, u): float(agent.Q[STATES.index(s), STATES.index(u[2:])]) for s, u in arrows()}
+        metrics = {
+            "episode": np.arange(result.episodes),
+            "return": result.returns,
+            "length": result.lengths,
+        }
+        scalars = scalar_sink(checkpoint)
+        if scalars is not None:  # one compiled learning call: its episodes once it returns
+            scalars.columns({"step_end": np.cumsum(result.lengths), **metrics}, "env steps",
+                            "step_end")  # fmt: skip
         return TaskResult(
-            metrics={
-                "episode": np.arange(result.episodes),
-                "return": result.returns,
-                "length": result.lengths,
-            },
+            metrics=metrics,
             data={"q_values": q},
             timing={"seconds": result.seconds, "steps": float(result.steps)},
         )

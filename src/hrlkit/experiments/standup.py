@@ -33,7 +33,13 @@ from hrlkit.agents.subgoal.upper import HierarchicalConfig, HierarchicalStandUp
 from hrlkit.envs.standup import StandUp
 from hrlkit.envs.standup_control import TriggeredPD, rollout
 from hrlkit.errors import ConfigError
-from hrlkit.experiments.base import Experiment, ExperimentConfig, Task, TaskResult
+from hrlkit.experiments.base import (
+    Experiment,
+    ExperimentConfig,
+    Task,
+    TaskResult,
+    scalar_sink,
+)
 
 CONTROLLER = "assets/standup_controller.json"
 
@@ -244,6 +250,7 @@ class StandUpExperiment(Experiment):
 
         start = 0
         state = checkpoint.load() if checkpoint is not None else None
+        scalars = scalar_sink(checkpoint)
         if state is not None:  # resume: the same trials follow as without the interruption
             start = int(state["trial"])
             rows = {k: list(state["rows"][k]) for k in rows}
@@ -251,12 +258,16 @@ class StandUpExperiment(Experiment):
             data["first_success_qpos"] = state["first_success_qpos"]
             rng.bit_generator.state = state["rng"]
             restore(state)
+            if scalars is not None:  # the event file starts afresh: the restored trials again
+                scalars.columns({"trial": np.arange(1, start + 1), **rows}, "trials", "trial")
         for k in range(start, config.trials):
             t = one_trial()
             rows["success"].append(bool(t.success))
             rows["fallen"].append(bool(t.fallen))
             rows["max_height"].append(float(t.max_height))
             rows["duration"].append(float(t.duration))
+            if scalars is not None:  # --tensorboard: this trial's row (trials count from 1)
+                scalars(k + 1, {name: column[-1] for name, column in rows.items()}, "trials")
             if t.success and data["first_success_qpos"] is None:
                 data["first_success_qpos"] = env.qpos
                 if task.system != "flat":

@@ -178,13 +178,12 @@ class SweepExperiment(Experiment):
 
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
         from hrlkit.plots.sweep import draw
-        from hrlkit.runner.safeio import write_text
-        from hrlkit.runner.store import dumps_json
+        from hrlkit.runner.safeio import write_json
 
         summary = json.loads((Path(run_dir) / "summary.json").read_text(encoding="utf-8"))
         for s in summary["settings"]:
             path = Path(run_dir) / "settings" / f"s{s['index']:04d}" / "summary.json"
-            write_text(path, dumps_json({"values": s["values"], **s["summary"]}), root=run_dir)
+            write_json(path, {"values": s["values"], **s["summary"]}, root=run_dir)
         return draw(summary, Path(run_dir) / "figures")
 
     def console(self, summary: dict[str, Any]) -> str:

@@ -40,7 +40,13 @@ from hrlkit.core.exploration import Boltzmann
 from hrlkit.core.model import TabularModel, value_iteration
 from hrlkit.envs.dietterich_taxi import DietterichTaxiEnv
 from hrlkit.errors import ConfigError
-from hrlkit.experiments.base import Experiment, ExperimentConfig, Task, TaskResult
+from hrlkit.experiments.base import (
+    Experiment,
+    ExperimentConfig,
+    Task,
+    TaskResult,
+    scalar_sink,
+)
 from hrlkit.experiments.convergence import (
     STEPS_TO_CONVERGE,
     ConvergenceConfig,
@@ -227,15 +233,19 @@ class TaxiHexq(Experiment):
             data["leaf_values"] = 0 if flat else int(agent.leaf_values)
         data["max_value_error"] = float(np.max(np.abs(values[start] - v_star[start])))
         timing.update(seconds=result.seconds, steps=float(result.steps))
+        metrics = {
+            "episode": np.arange(len(returns)),
+            "reward": returns,
+            "length": lengths,
+            "step_end": step_end,
+            "complete": complete,
+            "discovering": discovering,
+        }
+        scalars = scalar_sink(checkpoint)
+        if scalars is not None:  # one compiled learning call: its episodes once it returns
+            scalars.columns(metrics, "env steps", "step_end")
         return TaskResult(
-            metrics={
-                "episode": np.arange(len(returns)),
-                "reward": returns,
-                "length": lengths,
-                "step_end": step_end,
-                "complete": complete,
-                "discovering": discovering,
-            },
+            metrics=metrics,
             data=data,
             timing=timing,
         )

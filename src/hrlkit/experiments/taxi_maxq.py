@@ -27,7 +27,13 @@ from hrlkit.agents.maxq.taxi import taxi_task_graph
 from hrlkit.core.exploration import Boltzmann
 from hrlkit.core.schedules import Schedule
 from hrlkit.envs.dietterich_taxi import DietterichTaxiEnv
-from hrlkit.experiments.base import Experiment, ExperimentConfig, Task, TaskResult
+from hrlkit.experiments.base import (
+    Experiment,
+    ExperimentConfig,
+    Task,
+    TaskResult,
+    scalar_sink,
+)
 from hrlkit.experiments.convergence import (
     STEPS_TO_CONVERGE,
     ConvergenceConfig,
@@ -183,14 +189,18 @@ class TaxiMaxq(Experiment):
         flat = isinstance(agent, QLearning)
         stored = agent.Q.size if flat else agent.stored_values
         leaf = 0 if flat else agent.leaf_values
+        metrics = {
+            "episode": np.arange(result.episodes),
+            "reward": result.returns,
+            "length": result.lengths,
+            "step_end": np.cumsum(result.lengths),
+            "complete": complete,
+        }
+        scalars = scalar_sink(checkpoint)
+        if scalars is not None:  # one compiled learning call: its episodes once it returns
+            scalars.columns(metrics, "env steps", "step_end")
         return TaskResult(
-            metrics={
-                "episode": np.arange(result.episodes),
-                "reward": result.returns,
-                "length": result.lengths,
-                "step_end": np.cumsum(result.lengths),
-                "complete": complete,
-            },
+            metrics=metrics,
             data={"stored_values": int(stored), "leaf_values": int(leaf)},
             timing={"seconds": result.seconds, "steps": float(result.steps)},
         )

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from hrlkit.errors import CheckpointError
+from hrlkit.experiments.base import Scalars
 from hrlkit.runner.progress import PROGRESS_SUFFIX
-from hrlkit.runner.safeio import write_bytes, write_text
-from hrlkit.runner.store import dumps_json
+from hrlkit.runner.safeio import dumps_json, write_bytes, write_json
 
 CHECKPOINT_FORMAT = "hrlkit-checkpoint/1"
 _JSON_KEY = "__json__"
@@ -36,9 +36,18 @@ _JSON_KEY = "__json__"
 class TaskCheckpoint:
     """A :class:`~hrlkit.experiments.base.Checkpoint` for one task of one run."""
 
-    def __init__(self, base: Path, task_id: str, run_hash: str, root: Path | None = None) -> None:
+    def __init__(
+        self,
+        base: Path,
+        task_id: str,
+        run_hash: str,
+        root: Path | None = None,
+        scalars: Scalars | None = None,
+    ) -> None:
         """``base``: the checkpoint's path without suffix, inside the run directory ``root``
-        (written without following links below it; default: ``base``'s directory)."""
+        (written without following links below it; default: ``base``'s directory);
+        ``scalars``: where the task reports its learning curve (``--tensorboard``), or None."""
+        self.scalars = scalars
         self.base = Path(base)
         self.root = Path(root) if root is not None else self.base.parent
         self.task_id = task_id
@@ -52,9 +61,7 @@ class TaskCheckpoint:
         now = time.monotonic()
         if now - self._last_progress >= interval or done >= total:
             self._last_progress = now
-            write_text(
-                self.progress_file, json.dumps({"done": done, "total": total}), root=self.root
-            )
+            write_json(self.progress_file, {"done": done, "total": total}, root=self.root)
 
     def save(self, state: dict[str, Any]) -> None:
         """Store ``state`` (string keys; arrays, or JSON-serialisable values)."""
@@ -64,8 +71,12 @@ class TaskCheckpoint:
                 "checkpoint state: object arrays and the key '__json__' are not allowed"
             )
         others = {k: v for k, v in state.items() if k not in arrays}
+        try:
+            text = dumps_json(others)
+        except ValueError as exc:
+            raise ValueError(f"checkpoint state: {exc} (or store it in a NumPy array)") from None
         buffer = io.BytesIO()
-        np.savez(buffer, **arrays, **{_JSON_KEY: np.array(dumps_json(others))})
+        np.savez(buffer, **arrays, **{_JSON_KEY: np.array(text)})
         payload = buffer.getvalue()
         digest = hashlib.sha256(payload).hexdigest()
         previous = self._read_sidecar(missing_ok=True, strict=False)
@@ -79,7 +90,7 @@ class TaskCheckpoint:
             "payload_sha256": digest,
             "payload_bytes": len(payload),
         }
-        write_text(self.sidecar, dumps_json(sidecar), root=self.root)
+        write_json(self.sidecar, sidecar, root=self.root)
         if previous and previous.get("payload") not in (None, payload_name):
             self.base.with_name(str(previous["payload"])).unlink(missing_ok=True)
 

@@ -5,8 +5,10 @@ Every backend calls the same :func:`execute_task` on a picklable :class:`TaskSpe
 comes from ``Task.seed_sequence(run_seed)`` alone, so the results are the same whatever the
 backend, the number of workers or the order tasks finish in.
 
-Checkpoints are written by the worker into the run directory, so on a multi-machine Ray
-cluster they need a filesystem shared with the driver; results travel back to the driver.
+Checkpoints and (``--tensorboard``) each task's event file are written by the worker into the
+run directory, so on a multi-machine Ray cluster they need a filesystem shared with the driver
+(without one they stay on the worker's node, at the run directory's path); results travel back
+to the driver.
 
 Tasks are submitted in a bounded window (a few per worker), so the parent's memory does not
 grow with the number of tasks. A local worker that dies (killed, out of memory) breaks the
@@ -51,6 +53,7 @@ class TaskSpec:
     checkpoint_base: str
     run_hash: str
     run_root: str
+    tensorboard: bool = False
 
 
 @dataclass
@@ -77,17 +80,23 @@ def execute_task(spec: TaskSpec) -> TaskOutcome:
     import numpy as np
 
     from hrlkit.runner.checkpoint import TaskCheckpoint
+    from hrlkit.runner.tensorboard import task_events
 
     try:
         experiment = load_experiment(spec.experiment_path)
         config = experiment.Config.model_validate(spec.config)
         rng = np.random.default_rng(spec.task.seed_sequence(spec.run_seed))
-        checkpoint = TaskCheckpoint(
-            Path(spec.checkpoint_base), spec.task.task_id, spec.run_hash, Path(spec.run_root)
-        )
-        start = time.perf_counter()
-        result = experiment.run_task(config, spec.task, rng, checkpoint)
-        result.timing = {**result.timing, "wall_seconds": time.perf_counter() - start}
+        # --tensorboard: this process writes the task's own event file as the task reports
+        with task_events(Path(spec.run_root), spec.task.task_id, spec.tensorboard) as events:
+            checkpoint = TaskCheckpoint(
+                Path(spec.checkpoint_base), spec.task.task_id, spec.run_hash,
+                Path(spec.run_root), scalars=events,
+            )  # fmt: skip
+            start = time.perf_counter()
+            result = experiment.run_task(config, spec.task, rng, checkpoint)
+            result.timing = {**result.timing, "wall_seconds": time.perf_counter() - start}
+            if events is not None:
+                events.finish(result.metrics)
         return TaskOutcome(spec.task, result=result)
     except StorageError as exc:
         return TaskOutcome(spec.task, error=str(exc), storage=True)

@@ -48,6 +48,7 @@ from hrlkit.runner.safeio import (
     RunLock,
     check_tree,
     make_dirs,
+    plain_json,
     remove_stale_temporaries,
     write_bytes,
 )
@@ -432,6 +433,7 @@ def _execute(
             str(run.checkpoint_base(t.task_id)),
             digest,
             str(run.root),
+            tensorboard,
         )
         for t in pending
     ]
@@ -453,11 +455,6 @@ def _execute(
                 )
             else:  # a StorageError (full disk) above stops the run: nothing is marked failed
                 seconds = outcome.result.timing.get("wall_seconds", 0.0)
-                if tensorboard:
-                    from hrlkit.runner.tensorboard import write_task_events
-
-                    make_dirs(run.tensorboard_dir, root=run.root)
-                    write_task_events(run.tensorboard_dir, task.task_id, outcome.result.metrics)
                 TaskCheckpoint(
                     run.checkpoint_base(task.task_id), task.task_id, digest, run.root
                 ).remove()
@@ -500,8 +497,7 @@ def finish_run(
     """Stack the saved results into ``metrics.parquet`` and summarise them (timing added)."""
     results: dict[str, TaskResult] = {t.task_id: run.load_result(t, digest) for t in tasks}
     run.write_metrics(tasks, results)
-    summary = json.loads(dumps_json(experiment.summarize(config, results)))
-    summary = null_non_finite(summary)
+    summary = null_non_finite(plain_json(experiment.summarize(config, results)))
     timing = summary.get("timing")
     summary["timing"] = {
         **(timing if isinstance(timing, dict) else {}),

@@ -1,7 +1,7 @@
 """Safe file writing in a run directory: atomic, durable, and never through a symbolic link.
 
 Every file hrlkit writes goes through :func:`write_stream` (or :func:`write_bytes`,
-:func:`write_text`, :func:`save_figure`):
+:func:`write_text`, :func:`write_json`, :func:`save_figure`):
 
 - the directories from ``root`` down to the file are opened one component at a time with
   ``O_NOFOLLOW``: a component that is a symbolic link (or not a directory) is refused with a
@@ -14,6 +14,11 @@ Every file hrlkit writes goes through :func:`write_stream` (or :func:`write_byte
 - permissions are ``0666`` less the umask, like any file the user creates;
 - a full disk or a quota is a one-line StorageError naming the file.
 
+Every JSON file is strict JSON (:func:`dumps_json`): a NaN or ±inf, which most JSON parsers
+reject, is a one-line ValueError naming where it is; callers turn the statistics that could
+not be computed into ``null`` first (:func:`hrlkit.stats.null_non_finite`).
+:func:`remove_tree` deletes a directory below ``root`` without following links.
+
 ``root=None`` protects only the final name (the parent is taken as given). Temporary files are
 named ``.<name>.<random>.tmp``; :func:`remove_stale_temporaries` deletes those a killed process
 left behind. :func:`check_tree` refuses a run directory holding any link or special file
@@ -25,9 +30,12 @@ from __future__ import annotations
 
 import errno
 import io
+import json
+import math
 import os
 import re
 import secrets
+import shutil
 import stat
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
@@ -149,6 +157,84 @@ def write_bytes(path: Path, data: bytes, *, root: Path | None = None) -> None:
 def write_text(path: Path, text: str, *, root: Path | None = None) -> None:
     """Atomically replace ``path`` with ``text`` in UTF-8."""
     write_bytes(path, text.encode("utf-8"), root=root)
+
+
+def _plain(value: Any) -> Any:
+    """NumPy arrays, scalars and paths as the Python values JSON holds."""
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
+
+
+def _first_non_finite(value: Any, path: str) -> str | None:
+    if isinstance(value, dict):
+        for key, item in value.items():
+            found = _first_non_finite(item, f"{path}.{key}" if path else str(key))
+            if found is not None:
+                return found
+    elif isinstance(value, list | tuple):
+        for i, item in enumerate(value):
+            found = _first_non_finite(item, f"{path}[{i}]")
+            if found is not None:
+                return found
+    elif isinstance(value, float) and not math.isfinite(value):
+        return f"{path or 'the value'} is {value}"
+    return None
+
+
+def plain_json(value: Any) -> Any:
+    """``value`` as plain JSON types (dicts, lists, str, int, float, bool, None): NumPy values
+    converted, NaN and ±inf kept as floats (for :func:`~hrlkit.stats.null_non_finite` to find)."""
+    return json.loads(json.dumps(value, default=_plain))
+
+
+def dumps_json(value: Any) -> str:
+    """Canonical strict JSON (sorted keys, two-space indent, trailing newline); NumPy values
+    allowed. A NaN or ±inf anywhere is a one-line ValueError naming the first one's place
+    (``data.curve[3] is nan``): strict parsers reject them, so no file holds one."""
+    try:
+        return json.dumps(value, indent=2, sort_keys=True, default=_plain, allow_nan=False) + "\n"
+    except ValueError as exc:
+        if "Out of range float" not in str(exc):
+            raise
+        where = _first_non_finite(plain_json(value), "")
+        raise ValueError(
+            f"{where}: JSON holds no NaN or infinity; store null for a value that could not "
+            "be computed"
+        ) from None
+
+
+def write_json(path: Path, value: Any, *, root: Path | None = None) -> None:
+    """Atomically replace ``path`` with ``value`` as strict JSON (:func:`dumps_json`)."""
+    write_text(path, dumps_json(value), root=root)
+
+
+def remove_tree(path: Path, *, root: Path) -> None:
+    """Delete the directory ``path`` below ``root`` and all it holds, if it exists, following
+    no link: a linked component on the way is a StorageError, a link inside is removed as a
+    link (never its target)."""
+    parts = _relative_parts(Path(path), Path(root))
+    try:
+        with _open_dir(Path(root), parts[:-1], create=False) as dir_fd:
+            shutil.rmtree(parts[-1], dir_fd=dir_fd)
+    except FileNotFoundError:
+        return
+    except StorageError:
+        if not os.path.lexists(path):
+            return  # a parent is missing: nothing to remove
+        raise
+    except OSError as exc:
+        raise _fail(exc, Path(path), "remove") from None
 
 
 def save_figure(fig: Any, path: Path, *, root: Path | None = None, **savefig: Any) -> Path:

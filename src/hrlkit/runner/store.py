@@ -26,8 +26,9 @@
 :mod:`hrlkit.runner.safeio` (atomic, fsynced, never through a link). Nothing here is a pickle:
 a run directory someone sends you cannot execute code when you resume it or render its report.
 Every saved task is checked against the run's config hash, its own id and seed and its
-payload's digest before it is used. JSON non-finite floats are written as ``NaN``/``Infinity``
-(as Python's json module does).
+payload's digest before it is used. Every JSON file is strict JSON
+(:func:`~hrlkit.runner.safeio.dumps_json`): a task whose data or timing holds a NaN or ±inf
+fails with a one-line error naming the field.
 """
 
 from __future__ import annotations
@@ -46,29 +47,10 @@ import numpy as np
 
 from hrlkit.errors import CheckpointError
 from hrlkit.experiments.base import Task, TaskResult
-from hrlkit.runner.safeio import write_bytes, write_stream, write_text
+from hrlkit.runner.safeio import dumps_json, write_bytes, write_stream, write_text
 
 RUN_FORMAT = "hrlkit-run/2"
 TASK_FORMAT = "hrlkit-task/1"
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
-
-
-def dumps_json(value: Any) -> str:
-    """Canonical JSON (sorted keys, two-space indent, trailing newline); NumPy values allowed."""
-    return json.dumps(value, indent=2, sort_keys=True, default=_jsonable) + "\n"
 
 
 def sha256_file(path: Path) -> str:
