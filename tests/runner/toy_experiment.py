@@ -22,7 +22,23 @@ from hrlkit.experiments.base import (
     ExperimentConfig,
     Task,
     TaskResult,
+    scalar_sink,
 )
+
+
+def _wait_for_points(directory: Path, count: int, timeout: float = 20.0) -> None:
+    """Return once the event file in ``directory`` holds ``count`` points of ``return``; a
+    RuntimeError after ``timeout`` seconds."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        events = EventAccumulator(str(directory))
+        events.Reload()
+        if "return" in events.Tags()["scalars"] and len(events.Scalars("return")) >= count:
+            return
+        time.sleep(0.2)
+    raise RuntimeError(f"no {count} points in {directory} while the task runs")
 
 
 class Noise(BaseModel):
@@ -50,6 +66,12 @@ class ToyConfig(ExperimentConfig):
         "process (SIGKILL) unless the file exists, creating it first",
     )
     noise: Noise = Field(default_factory=Noise)
+    wait_for_events: bool = Field(
+        False,
+        description="with --tensorboard, before its last episode a task waits (up to 20 s) "
+        "until its event file on disk holds the returns of its earlier episodes, and fails if "
+        "it never does",
+    )
 
 
 class Toy(Experiment):
@@ -83,9 +105,17 @@ class Toy(Experiment):
             start = int(state["episode"])
             returns[:start] = state["returns"][:start]
             rng.bit_generator.state = state["rng"]
+        scalars = scalar_sink(checkpoint)
+        if scalars is not None and start:  # the event file starts afresh: restored episodes
+            scalars.columns({"episode": np.arange(start), "return": returns[:start]},
+                            "episodes", "episode")  # fmt: skip
         for episode in range(start, config.episodes):
+            if config.wait_for_events and scalars is not None and episode == config.episodes - 1:
+                _wait_for_points(Path(scalars.directory), episode)  # type: ignore[attr-defined]
             draws = rng.normal(offset, config.noise.scale, size=config.draws)
             returns[episode] = float(np.cumsum(draws).max())
+            if scalars is not None:
+                scalars(episode, {"return": returns[episode]}, "episodes")
             if config.sleep:
                 time.sleep(config.sleep)
             if checkpoint is not None and (episode + 1) % config.checkpoint_every == 0:

@@ -281,6 +281,8 @@ class FourRooms(Experiment):
             episodes = [0]
             errors = [rms_error(np.zeros_like(truth), truth, goal_state)]  # Q₀ = 0
             steps, seconds = 0, 0.0
+            if scalars is not None:
+                scalars(0, {f"rms_{system}": errors[0]}, "episodes")
             while episodes[-1] < config.intra_episodes:
                 n = min(config.intra_every, config.intra_episodes - episodes[-1])
                 result = agent.learn(
