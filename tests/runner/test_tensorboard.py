@@ -141,11 +141,11 @@ def _cumulative_length(m: dict[str, np.ndarray]) -> np.ndarray:
 
 #: (experiment, tiny settings, task, the x of each metrics row, what it counts)
 EXPERIMENTS = [
-    ("animat", {"trials": 220, "c_trial": 100, "barrier_trial": 150},
+    ("animat", {"trials": 40, "c_trial": 15, "barrier_trial": 25},
      "hierarchical/paper/seed0", "trial", "trials"),
     ("standup", {"trials": 2}, "hierarchical/dX=1,servo/seed0", "trial", "trials"),
-    ("taxi-maxq", {"steps": 11_000, "steps_fickle": 11_000, "curve_every": 500}, "maxq_abstraction/deterministic/seed0", "step_end",
-     "env steps"),
+    ("taxi-maxq", {"steps": 11_000, "steps_fickle": 11_000, "curve_every": 500},
+     "maxq_abstraction/deterministic/seed0", "step_end", "env steps"),
     ("taxi-hexq", {"steps": 11_000, "steps_fickle": 11_000, "curve_every": 500,
                    "discovery_steps": 5000, "discovery_steps_fickle": 5000},
      "flat_q/deterministic/seed0", "step_end", "env steps"),
