@@ -11,6 +11,7 @@ from hrlkit.experiments.base import Task
 from hrlkit.experiments.standup import StandUpConfig, StandUpExperiment, median_ci95
 from hrlkit.runner.checkpoint import TaskCheckpoint
 from hrlkit.runner.run import run_experiment
+from hrlkit.runner.tensorboard import TaskEvents
 
 
 def test_standup_smoke_run(tmp_path: Path) -> None:
@@ -76,11 +77,29 @@ def test_a_killed_task_resumes_from_its_checkpoint_with_the_same_results(
     base = tmp_path / "ckpt"
     with pytest.raises(Killed):
         exp.run_task(config, task, rng(), KilledAfterSaves(base, task.task_id, "h", saves=2))
-    resumed = exp.run_task(config, task, rng(), TaskCheckpoint(base, task.task_id, "h"))
+    pytest.importorskip("tensorboardX")
+    EventAccumulator = pytest.importorskip(
+        "tensorboard.backend.event_processing.event_accumulator"
+    ).EventAccumulator
+    events = TaskEvents(tmp_path / "tb", task.task_id)  # --tensorboard: the file starts afresh
+    try:
+        checkpoint = TaskCheckpoint(base, task.task_id, "h", scalars=events)
+        resumed = exp.run_task(config, task, rng(), checkpoint)
+    finally:
+        events.close()
     assert resumed.timing["resumed_at_trial"] == 8
     for k, column in whole.metrics.items():
         np.testing.assert_array_equal(resumed.metrics[k], column)
     assert resumed.data == whole.data
+    # the 8 restored trials are reported again, then the 4 run: each trial once, in order
+    curves = EventAccumulator(str(events.directory), size_guidance={"scalars": 0})
+    curves.Reload()
+    assert sorted(curves.Tags()["scalars"]) == ["duration", "fallen", "max_height", "success"]
+    for tag in curves.Tags()["scalars"]:
+        points = curves.Scalars(tag)
+        assert [p.step for p in points] == list(range(1, 13))
+        expected = whole.metrics[tag].astype(np.float32)
+        np.testing.assert_array_equal([p.value for p in points], expected)
 
 
 def test_the_recorder_keeps_the_current_trials_qpos_and_is_otherwise_the_env() -> None:

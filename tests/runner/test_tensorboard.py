@@ -143,7 +143,8 @@ def _cumulative_length(m: dict[str, np.ndarray]) -> np.ndarray:
 EXPERIMENTS = [
     ("animat", {"trials": 40, "c_trial": 15, "barrier_trial": 25},
      "hierarchical/paper/seed0", "trial", "trials"),
-    ("standup", {"trials": 2}, "hierarchical/dX=1,servo/seed0", "trial", "trials"),
+    pytest.param("standup", {"trials": 2}, "hierarchical/dX=1,servo/seed0", "trial", "trials",
+                 marks=pytest.mark.slow),  # its resume test checks its events by default
     ("taxi-maxq", {"steps": 11_000, "steps_fickle": 11_000, "curve_every": 500},
      "maxq_abstraction/deterministic/seed0", "step_end", "env steps"),
     ("taxi-hexq", {"steps": 11_000, "steps_fickle": 11_000, "curve_every": 500,
