@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import importlib.util
 import io
 import json
 import re
@@ -58,16 +59,30 @@ def test_ray_gives_the_same_results(
     ray = pytest.importorskip("ray")
     # a cluster registered on the machine (as `ray start` does) is not joined by --workers N
     monkeypatch.setenv("RAY_ADDRESS", "127.0.0.1:1")
-    local = run_experiment(toy, overrides=SMALL, out=tmp_path / "local", workers=1).run_dir
+    tensorboard = importlib.util.find_spec("tensorboard") is not None
+    local = run_experiment(
+        toy, overrides=SMALL, out=tmp_path / "local", workers=1, tensorboard=tensorboard
+    ).run_dir
     try:
         on_ray = run_experiment(
-            toy, overrides=SMALL, out=tmp_path / "ray", workers=2, backend="ray"
-        ).run_dir
+            toy, overrides=SMALL, out=tmp_path / "ray", workers=2, backend="ray",
+            tensorboard=tensorboard,
+        ).run_dir  # fmt: skip
     finally:
         if ray.is_initialized():
             ray.shutdown()
     assert (local / "metrics.parquet").read_bytes() == (on_ray / "metrics.parquet").read_bytes()
     assert without_timing(local) == without_timing(on_ray)
+    if tensorboard:  # each Ray worker wrote its task's event file, as the local run did
+        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+        for task in ("flat/default/seed0", "hier/default/seed1"):
+            curves = []
+            for run in (local, on_ray):
+                events = EventAccumulator(str(run.joinpath("tensorboard", *task.split("/"))))
+                events.Reload()
+                curves.append([(p.step, p.value) for p in events.Scalars("return")])
+            assert curves[0] == curves[1] and len(curves[0]) == 6
 
 
 def test_failing_task_is_recorded_and_others_complete(toy: str, tmp_path: Path) -> None:

@@ -231,7 +231,9 @@ class TaxiHexq(Experiment):
             values = agent.Q.max(axis=1) if flat else agent.value("Root")
             data["stored_values"] = int(agent.Q.size if flat else agent.stored_values)
             data["leaf_values"] = 0 if flat else int(agent.leaf_values)
-        data["max_value_error"] = float(np.max(np.abs(values[start] - v_star[start])))
+        error = float(np.max(np.abs(values[start] - v_star[start])))
+        # null (strict JSON) where a start state has no learned value yet: the error is unbounded
+        data["max_value_error"] = error if np.isfinite(error) else None
         timing.update(seconds=result.seconds, steps=float(result.steps))
         metrics = {
             "episode": np.arange(len(returns)),
@@ -282,7 +284,8 @@ class TaxiHexq(Experiment):
                 part["stored_values"][system] = runs[0].data["stored_values"]
                 if system == "maxq_q":  # its primitive V(a, s), which HEXQ's level-1 E hold
                     part["maxq_leaf_values"] = runs[0].data["leaf_values"]
-                errors = np.array([r.data["max_value_error"] for r in runs])
+                errors = np.array([np.inf if r.data["max_value_error"] is None
+                                   else r.data["max_value_error"] for r in runs])  # fmt: skip
                 part["value_error"][system] = {
                     "max": float(errors.max()),
                     "median": float(np.median(errors)),
