@@ -2,12 +2,15 @@
 
 Each task writes its own run, ``DIR/tensorboard/<system>/<condition>/seed<i>``, from the
 process that runs it (a pool worker, a Ray worker, or the runner itself with ``--workers 1``),
-with tensorboardX's ``SummaryWriter`` (neither TensorFlow nor PyTorch needed): no writer is
-shared between processes. The runner hands the task a :class:`TaskEvents` as its checkpoint's
-``scalars`` (see :func:`hrlkit.experiments.base.scalar_sink`); the task reports each point of
-its curve as it makes it, ``scalars(step, {name: value}, x="trials")``, and the writer flushes
-every :data:`FLUSH_SECONDS`, so ``tensorboard --logdir DIR/tensorboard`` shows the curves while
-the run goes on. Without ``--tensorboard`` the sink is None and a task does no work for it.
+with tensorboardX's ``FileWriter`` (the writer under its ``SummaryWriter``; neither TensorFlow
+nor PyTorch needed): no writer is shared between processes. The runner hands the task a
+:class:`TaskEvents` as its checkpoint's ``scalars`` (see
+:func:`hrlkit.experiments.base.scalar_sink`); the task reports each point of its curve as it
+makes it, ``scalars(step, {name: value}, x="trials")``, and the writer flushes every
+:data:`FLUSH_SECONDS`, so ``tensorboard --logdir DIR/tensorboard`` shows the curves while the run
+goes on. Each point is one event holding all its values (``SummaryWriter.add_scalar`` makes one
+event per value, at ~20× the cost). Without ``--tensorboard`` the sink is None and a task does
+no work for it.
 
 The x axis is the experiment's: trials (animat, standup), primitive env steps (taxi-maxq,
 taxi-hexq, peng-traces, q-example, ham-maze, ham-parr) or episodes (four-rooms); the event file
@@ -80,13 +83,15 @@ class TaskEvents:
     def __init__(self, root: Path, task_id: str, run_root: Path | None = None) -> None:
         """``root``: the runs' directory (``DIR/tensorboard``), inside ``run_root`` (default:
         ``root`` itself), below which no link is followed."""
-        from tensorboardX import SummaryWriter
+        from tensorboardX import FileWriter
+        from tensorboardX.proto.summary_pb2 import Summary
 
+        self._summary = Summary
         run_root = Path(run_root) if run_root is not None else Path(root)
         self.directory = event_dir(Path(root), task_id)
         remove_tree(self.directory, root=run_root)
         make_dirs(self.directory, root=run_root)
-        self._writer = SummaryWriter(logdir=str(self.directory), flush_secs=FLUSH_SECONDS)
+        self._writer = FileWriter(str(self.directory), flush_secs=FLUSH_SECONDS)
         self.points = 0
         self._unit: str | None = None
 
@@ -94,13 +99,14 @@ class TaskEvents:
         """Write ``values`` (name → number) at ``step``, which counts ``x`` (``"trials"``,
         ``"env steps"``, ``"episodes"``); NaN and ±inf are skipped."""
         if self._unit is None:
+            from tensorboardX.summary import text
+
             self._unit = x
-            self._writer.add_text("x_axis", f"step = {x}", 0)
-        step = int(step)
-        for name, value in values.items():
-            number = float(value)
-            if math.isfinite(number):
-                self._writer.add_scalar(name, number, step)
+            self._writer.add_summary(text("x_axis", f"step = {x}"), 0)
+        Value = self._summary.Value
+        numbers = [(name, float(value)) for name, value in values.items()]
+        finite = [Value(tag=name, simple_value=v) for name, v in numbers if math.isfinite(v)]
+        self._writer.add_summary(self._summary(value=finite), int(step))
         self.points += 1
 
     def columns(self, metrics: Mapping[str, Any], x: str, step: str | None = None) -> None:
