@@ -2,15 +2,16 @@
 
 Each task writes its own run, ``DIR/tensorboard/<system>/<condition>/seed<i>``, from the
 process that runs it (a pool worker, a Ray worker, or the runner itself with ``--workers 1``),
-with tensorboardX's ``FileWriter`` (the writer under its ``SummaryWriter``; neither TensorFlow
-nor PyTorch needed): no writer is shared between processes. The runner hands the task a
-:class:`TaskEvents` as its checkpoint's ``scalars`` (see
+with tensorboardX's ``EventsWriter`` (the file writer under its ``SummaryWriter``; neither
+TensorFlow nor PyTorch needed): no writer is shared between processes. The runner hands the
+task a :class:`TaskEvents` as its checkpoint's ``scalars`` (see
 :func:`hrlkit.experiments.base.scalar_sink`); the task reports each point of its curve as it
-makes it, ``scalars(step, {name: value}, x="trials")``, and the writer flushes every
+makes it, ``scalars(step, {name: value}, x="trials")``, and each point reaches the disk within
 :data:`FLUSH_SECONDS`, so ``tensorboard --logdir DIR/tensorboard`` shows the curves while the run
-goes on. Each point is one event holding all its values (``SummaryWriter.add_scalar`` makes one
-event per value, at ~20× the cost). Without ``--tensorboard`` the sink is None and a task does
-no work for it.
+goes on. Each point is one event holding all its values, written in the task's own thread:
+``SummaryWriter`` makes one event per value and passes each through a bounded multiprocessing
+queue to a writer thread, which made ``animat``'s tasks 40-80% slower. Without
+``--tensorboard`` the sink is None and a task does no work for it.
 
 The x axis is the experiment's: trials (animat, standup), primitive env steps (taxi-maxq,
 taxi-hexq, peng-traces, q-example, ham-maze, ham-parr) or episodes (four-rooms); the event file
@@ -26,6 +27,8 @@ reports again the points its checkpoint restored. Non-finite values are not writ
 from __future__ import annotations
 
 import math
+import threading
+import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -76,22 +79,27 @@ class TaskEvents:
     """One task's live event file: call it with each point of the task's curve.
 
     Creating it removes what an earlier attempt of the task wrote (through
-    :func:`~hrlkit.runner.safeio.remove_tree`, never following a link), then opens a new
-    writer; :meth:`close` flushes and closes it.
+    :func:`~hrlkit.runner.safeio.remove_tree`, never following a link), then starts a new
+    event file; points are flushed to it at most :data:`FLUSH_SECONDS` after they come (a
+    timer thread flushes the last ones); :meth:`close` flushes and closes it.
     """
 
     def __init__(self, root: Path, task_id: str, run_root: Path | None = None) -> None:
         """``root``: the runs' directory (``DIR/tensorboard``), inside ``run_root`` (default:
         ``root`` itself), below which no link is followed."""
-        from tensorboardX import FileWriter
+        from tensorboardX.event_file_writer import EventsWriter
+        from tensorboardX.proto.event_pb2 import Event
         from tensorboardX.proto.summary_pb2 import Summary
 
-        self._summary = Summary
         run_root = Path(run_root) if run_root is not None else Path(root)
         self.directory = event_dir(Path(root), task_id)
         remove_tree(self.directory, root=run_root)
         make_dirs(self.directory, root=run_root)
-        self._writer = FileWriter(str(self.directory), flush_secs=FLUSH_SECONDS)
+        self._event, self._summary = Event, Summary
+        self._writer = EventsWriter(str(self.directory / "events"))
+        self._lock = threading.Lock()
+        self._flushed = time.monotonic()
+        self._timer: threading.Timer | None = None
         self.points = 0
         self._unit: str | None = None
 
@@ -102,12 +110,33 @@ class TaskEvents:
             from tensorboardX.summary import text
 
             self._unit = x
-            self._writer.add_summary(text("x_axis", f"step = {x}"), 0)
+            self._write(0, text("x_axis", f"step = {x}"))
         Value = self._summary.Value
         numbers = [(name, float(value)) for name, value in values.items()]
         finite = [Value(tag=name, simple_value=v) for name, v in numbers if math.isfinite(v)]
-        self._writer.add_summary(self._summary(value=finite), int(step))
+        self._write(int(step), self._summary(value=finite))
         self.points += 1
+
+    def _write(self, step: int, summary: Any) -> None:
+        event = self._event(wall_time=time.time(), step=step, summary=summary)
+        with self._lock:
+            self._writer.write_event(event)
+            if time.monotonic() - self._flushed >= FLUSH_SECONDS:
+                self._flush_locked()
+            elif self._timer is None:  # the points of a quiet spell reach the disk too
+                wait = FLUSH_SECONDS - (time.monotonic() - self._flushed)
+                self._timer = threading.Timer(max(wait, 0.0), self._flush)
+                self._timer.daemon = True
+                self._timer.start()
+
+    def _flush_locked(self) -> None:
+        self._writer.flush()
+        self._flushed = time.monotonic()
+
+    def _flush(self) -> None:
+        with self._lock:
+            self._timer = None
+            self._flush_locked()
 
     def columns(self, metrics: Mapping[str, Any], x: str, step: str | None = None) -> None:
         """Report every row of ``metrics``' numeric columns at once: at the values of column
@@ -130,7 +159,11 @@ class TaskEvents:
             self.columns(metrics, x_axis(metrics)[1])
 
     def close(self) -> None:
-        self._writer.close()
+        with self._lock:
+            if self._timer is not None:
+                self._timer.cancel()
+                self._timer = None
+            self._writer.close()
 
 
 @contextmanager
