@@ -89,17 +89,17 @@ class TaskEvents:
         ``root`` itself), below which no link is followed."""
         from tensorboardX.event_file_writer import EventsWriter
         from tensorboardX.proto.event_pb2 import Event
-        from tensorboardX.proto.summary_pb2 import Summary
 
         run_root = Path(run_root) if run_root is not None else Path(root)
         self.directory = event_dir(Path(root), task_id)
         remove_tree(self.directory, root=run_root)
         make_dirs(self.directory, root=run_root)
-        self._event, self._summary = Event, Summary
+        self._event = Event
         self._writer = EventsWriter(str(self.directory / "events"))
         self._lock = threading.Lock()
         self._flushed = time.monotonic()
         self._timer: threading.Timer | None = None
+        self._closed = False
         self.points = 0
         self._unit: str | None = None
 
@@ -110,15 +110,19 @@ class TaskEvents:
             from tensorboardX.summary import text
 
             self._unit = x
-            self._write(0, text("x_axis", f"step = {x}"))
-        Value = self._summary.Value
-        numbers = [(name, float(value)) for name, value in values.items()]
-        finite = [Value(tag=name, simple_value=v) for name, v in numbers if math.isfinite(v)]
-        self._write(int(step), self._summary(value=finite))
+            self._write(
+                self._event(wall_time=time.time(), step=0, summary=text("x_axis", f"step = {x}"))
+            )
+        event = self._event(wall_time=time.time(), step=int(step))
+        add = event.summary.value.add
+        for name, value in values.items():
+            number = float(value)
+            if math.isfinite(number):
+                add(tag=name, simple_value=number)
+        self._write(event)
         self.points += 1
 
-    def _write(self, step: int, summary: Any) -> None:
-        event = self._event(wall_time=time.time(), step=step, summary=summary)
+    def _write(self, event: Any) -> None:
         with self._lock:
             self._writer.write_event(event)
             if time.monotonic() - self._flushed >= FLUSH_SECONDS:
@@ -136,7 +140,8 @@ class TaskEvents:
     def _flush(self) -> None:
         with self._lock:
             self._timer = None
-            self._flush_locked()
+            if not self._closed:
+                self._flush_locked()
 
     def columns(self, metrics: Mapping[str, Any], x: str, step: str | None = None) -> None:
         """Report every row of ``metrics``' numeric columns at once: at the values of column
@@ -163,7 +168,9 @@ class TaskEvents:
             if self._timer is not None:
                 self._timer.cancel()
                 self._timer = None
-            self._writer.close()
+            if not self._closed:
+                self._closed = True
+                self._writer.close()
 
 
 @contextmanager
