@@ -7,13 +7,8 @@ import pytest
 
 from hrlkit.agents.subgoal.actor_critic import ActorCriticConfig
 from hrlkit.agents.subgoal.flat import FlatActorCritic
-from hrlkit.agents.subgoal.lower import (
-    LowerLevel,
-    LowerRewards,
-    Servo,
-    Transition,
-    passes_within,
-)
+from hrlkit.agents.subgoal.lower import LowerLevel, LowerRewards, Transition, passes_within
+from hrlkit.agents.subgoal.servo import Servo
 from hrlkit.agents.subgoal.upper import (
     JOINT_STEPS,
     STEPS,
@@ -25,7 +20,7 @@ from hrlkit.agents.subgoal.upper import (
 )
 from hrlkit.core.updates import Traces, peng_q_lambda_update, traces_clear
 from hrlkit.envs.standup import StandUp
-from hrlkit.errors import ConfigError
+from hrlkit.errors import CheckpointError, ConfigError
 from hrlkit.experiments.base import Task
 from hrlkit.experiments.standup import EXPERIMENT, StandUpConfig
 
@@ -293,7 +288,7 @@ def bare_servo_successes(seed: int, trials: int, **config: object) -> list[bool]
 
 @pytest.mark.slow
 def test_without_the_border_optimism_a_bare_servo_upper_level_no_longer_finds_a_way_up() -> None:
-    # A regression check of the upper level alone (README: the defect's optimism drove the
+    # A regression check of the upper level alone (its docs: the defect's optimism drove the
     # search). While the sub-goal steps that leave the grid kept Q = q_init in Q(λ)'s max,
     # seed 1 (the seed's rewards and state) first stood at trial 191, and seed 3 (R_sub as a
     # gain, the time limit terminal, the moving flag) at 553; with them out of the max neither
@@ -361,7 +356,7 @@ def test_a_missed_sub_goal_ends_the_trial_as_a_failure() -> None:
 
 @pytest.mark.slow
 def test_the_default_hierarchical_learner_on_four_of_the_experiments_seeds() -> None:
-    # README's claims at the paper's budget, on seeds 4-7 of `hrlkit run standup`'s default
+    # The docs' claims at the paper's budget, on seeds 4-7 of `hrlkit run standup`'s default
     # condition with the run's own streams: when this was written seeds 6 and 7 stood (first
     # at trials 273 and 222), 4 and 5 did not, and neither kept standing (0 of its last 75
     # trials; 3 and 4 trials stood in all). ~5 min.
@@ -463,3 +458,18 @@ def test_a_count_bonus_adds_kappa_over_root_n_to_each_sub_goal_transitions_rewar
     np.testing.assert_array_equal(again.counts, agent.counts)
     with pytest.raises(ConfigError):
         HierarchicalConfig(count_bonus=-0.1)
+
+
+def test_restore_continues_from_learned_and_refuses_an_older_checkpoint() -> None:
+    agent = HierarchicalStandUp(HierarchicalConfig(step=1.0))
+    env, rng = StandUp(), np.random.default_rng(3)
+    agent.trial(env, rng)
+    state = agent.learned()
+    again = HierarchicalStandUp(HierarchicalConfig(step=1.0))
+    again.restore(state, env.dt)
+    np.testing.assert_array_equal(again.Q, agent.Q)
+    np.testing.assert_array_equal(again.counts, agent.counts)
+    assert sorted(again.lower.modules) == sorted(agent.lower.modules)
+    old = {k: v for k, v in state.items() if k != "counts"}
+    with pytest.raises(CheckpointError, match=r"lacks counts.*delete the task's checkpoint"):
+        HierarchicalStandUp(HierarchicalConfig(step=1.0)).restore(old, env.dt)

@@ -76,7 +76,7 @@ class TaskCheckpoint:
         except ValueError as exc:
             raise ValueError(f"checkpoint state: {exc} (or store it in a NumPy array)") from None
         buffer = io.BytesIO()
-        np.savez(buffer, **arrays, **{_JSON_KEY: np.array(text)})
+        np.savez(buffer, allow_pickle=False, **arrays, **{_JSON_KEY: np.array(text)})
         payload = buffer.getvalue()
         digest = hashlib.sha256(payload).hexdigest()
         previous = self._read_sidecar(missing_ok=True, strict=False)
