@@ -186,13 +186,20 @@ def test_bench_calls_the_bench_module(
 
 
 def test_the_cli_runs_blas_on_one_thread_unless_told_otherwise():
-    code = "import os, hrlkit.cli; print(os.environ['OPENBLAS_NUM_THREADS'])"
-    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    # the threads BLAS really uses in the process, and what worker processes inherit; importing
+    # hrlkit alone leaves a library user's BLAS as it is
+    code = (
+        "import os, sys, hrlkit.cli; from threadpoolctl import threadpool_info as info; "
+        "before = os.environ.get('OPENBLAS_NUM_THREADS', 'unset'); hrlkit.cli._one_blas_thread(); "
+        "print(before, max(i['num_threads'] for i in info()), os.environ['OPENBLAS_NUM_THREADS'])"
+    )
+    blas = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    env = {k: v for k, v in os.environ.items() if k not in blas}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.stdout.strip() == "1"
+    assert out.stdout.split() == ["unset", "1", "1"]
     env["OPENBLAS_NUM_THREADS"] = "2"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.stdout.strip() == "2"
+    assert out.stdout.split() == ["2", "2", "2"]
 
 
 def test_compare_names_the_differing_config_and_the_deltas(

@@ -8,17 +8,9 @@ the entry points are strings, so no env or simulator is imported.
 from __future__ import annotations
 
 import importlib
-import os
 from typing import Any
 
-# BLAS on one thread per process unless the user says otherwise: the runner uses the cores (one
-# task per core), threaded BLAS would oversubscribe them (a 276 × 276 solve: 8 ms instead of
-# 0.7 ms on 2 cores) and make the last digits of results depend on the thread count. Set here,
-# before Gymnasium loads NumPy below, so that it holds for ``hrlkit`` runs in-process too.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
-from hrlkit.envs.registration import register_envs  # noqa: E402 (after the BLAS defaults)
+from hrlkit.envs.registration import register_envs
 
 register_envs()
 

@@ -7,6 +7,7 @@ commands, so that ``hrlkit --help`` answers at once. ``import hrlkit`` sets the 
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import warnings
@@ -25,6 +26,24 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _one_blas_thread() -> None:
+    """BLAS on one thread per process for the commands that compute, unless the user set a
+    thread count: the runner uses the cores (one task per core), and threaded BLAS would
+    oversubscribe them (a 276 × 276 solve: 8 ms instead of 0.7 ms on 2 cores) and make the last
+    digits of results depend on the thread count. Worker processes inherit the variables; this
+    process, whose NumPy is already loaded, is limited through threadpoolctl."""
+    if any(var in os.environ for var in BLAS_THREAD_VARIABLES):
+        return
+    for var in BLAS_THREAD_VARIABLES:
+        os.environ[var] = "1"
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
 
 
 def _version(value: bool) -> None:
@@ -127,6 +146,7 @@ def run(
     ] = False,
 ) -> None:
     """Run an experiment; `hrlkit run NAME --help` lists NAME's config fields."""
+    _one_blas_thread()
     if show_help:
         typer.echo(ctx.get_help())
         if name is not None:
@@ -234,6 +254,7 @@ def sweep(
     """Run an experiment over a grid or a random sample of its config fields, as one run:
     every setting a condition, one metrics.parquet, a summary per setting, figures of each
     headline statistic over the grid."""
+    _one_blas_thread()
     from hrlkit.errors import ConfigError
     from hrlkit.experiments.sweep import make_sweep
     from hrlkit.runner.progress import make_progress
@@ -324,6 +345,7 @@ def bench(
     ] = None,
 ) -> None:
     """Speed comparisons against the baseline a user would otherwise write."""
+    _one_blas_thread()
     from hrlkit.bench import main as bench_main
 
     bench_main(steps)
