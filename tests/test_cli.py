@@ -19,7 +19,9 @@ sys.path.insert(0, str(RUNNER_TESTS))
 from runner_helpers import cli_command, toy_pythonpath  # noqa: E402
 
 SMALL = ["--set", "episodes=4", "--set", "draws=200", "--seeds", "2"]
-HEAVY = ("numpy", "pydantic", "matplotlib", "pyarrow", "ray", "numba", "rich")
+# Not imported by ``import hrlkit.cli`` (Gymnasium and NumPy are: ``import hrlkit`` registers the
+# envs with Gymnasium).
+HEAVY = ("pydantic", "matplotlib", "pyarrow", "ray", "numba", "rich", "scipy", "mujoco")
 
 
 @pytest.fixture
@@ -41,16 +43,22 @@ def cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
     return code, out, err
 
 
+def _seconds(*args: str) -> tuple[float, subprocess.CompletedProcess[str]]:
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, *args], capture_output=True, text=True)
+    return time.perf_counter() - start, done
+
+
 def test_help_is_fast_and_imports_nothing_heavy() -> None:
-    times = []
-    for _ in range(3):
-        start = time.perf_counter()
-        done = subprocess.run(
-            [sys.executable, "-m", "hrlkit.cli", "--help"], capture_output=True, text=True
-        )
-        times.append(time.perf_counter() - start)
+    # Under 0.5 s on an idle machine, about 0.2 s of it Gymnasium's own import; on a loaded one,
+    # within 2.5 times that import measured in the same conditions.
+    times, gymnasium_times = [], []
+    for _ in range(5):
+        seconds, done = _seconds("-m", "hrlkit.cli", "--help")
+        times.append(seconds)
         assert done.returncode == 0 and "run" in done.stdout and "compare" in done.stdout
-    assert min(times) < 0.5, times
+        gymnasium_times.append(_seconds("-c", "import gymnasium")[0])
+    assert min(times) < max(0.5, 2.5 * min(gymnasium_times)), (times, gymnasium_times)
     probe = f"import sys, hrlkit.cli; print([m for m in {HEAVY!r} if m in sys.modules])"
     loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert loaded.stdout.strip() == "[]"
@@ -178,13 +186,20 @@ def test_bench_calls_the_bench_module(
 
 
 def test_the_cli_runs_blas_on_one_thread_unless_told_otherwise():
-    code = "import os, hrlkit.cli; print(os.environ['OPENBLAS_NUM_THREADS'])"
-    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    # the threads BLAS really uses in the process, and what worker processes inherit; importing
+    # hrlkit alone leaves a library user's BLAS as it is
+    code = (
+        "import os, sys, hrlkit.cli; from threadpoolctl import threadpool_info as info; "
+        "before = os.environ.get('OPENBLAS_NUM_THREADS', 'unset'); hrlkit.cli._one_blas_thread(); "
+        "print(before, max(i['num_threads'] for i in info()), os.environ['OPENBLAS_NUM_THREADS'])"
+    )
+    blas = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    env = {k: v for k, v in os.environ.items() if k not in blas}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.stdout.strip() == "1"
+    assert out.stdout.split() == ["unset", "1", "1"]
     env["OPENBLAS_NUM_THREADS"] = "2"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.stdout.strip() == "2"
+    assert out.stdout.split() == ["2", "2", "2"]
 
 
 def test_compare_names_the_differing_config_and_the_deltas(

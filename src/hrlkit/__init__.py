@@ -1,12 +1,18 @@
 """hrlkit: hierarchical reinforcement learning with compiled tabular drivers.
 
 The public API is re-exported here and imported lazily, so that ``hrlkit --help`` stays fast.
+Importing hrlkit registers its environments with Gymnasium (``gymnasium.make("hrlkit/...")``);
+the entry points are strings, so no env or simulator is imported.
 """
 
 from __future__ import annotations
 
 import importlib
 from typing import Any
+
+from hrlkit.envs.registration import register_envs
+
+register_envs()
 
 __version__ = "0.1.0"
 
@@ -22,8 +28,8 @@ _EXPORTS: dict[str, str] = {
     "PengQLambda": "hrlkit.agents.flat",
     "WatkinsQLambda": "hrlkit.agents.flat",
     "SMDPQLearning": "hrlkit.agents.smdp",
-    "Option": "hrlkit.agents.smdp",
-    "IntraOptionQLearning": "hrlkit.agents.options",
+    "Option": "hrlkit.agents.options",
+    "IntraOptionQLearning": "hrlkit.agents.options.intra",
     "option_models": "hrlkit.agents.options",
     "smdp_value_iteration": "hrlkit.agents.options",
     "subgoal_option": "hrlkit.agents.options",

@@ -69,7 +69,7 @@ def test_a_map_of_ones_own_is_drawn_without_the_papers_schedule(tmp_path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hrlkit.experiments.animat_figures import _events
+    from hrlkit.plots.animat import _events
 
     mine = tmp_path / "map.txt"
     mine.write_text("S...A\n.....\n")
@@ -80,13 +80,20 @@ def test_a_map_of_ones_own_is_drawn_without_the_papers_schedule(tmp_path):
         plt.close(fig)
 
 
+def test_the_figures_colour_every_role():
+    from hrlkit.experiments.animat import ROLES
+    from hrlkit.plots.animat import ROLE_COLOURS
+
+    assert tuple(ROLE_COLOURS) == ROLES
+
+
 def test_structure_graph_layers_do_not_overlap():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hrlkit.experiments.animat_figures import _draw_structure
+    from hrlkit.plots.animat import _draw_structure
 
     feats = [{"behaviour": f"Q{5 + i}", "role": r, "criterion": c} for i, (r, c) in
              enumerate([("A", "gradient"), ("B", "gradient")] + [(f"({i},0)", "occurrence")

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal, Self
@@ -27,7 +26,7 @@ from pydantic import Field, model_validator
 
 from hrlkit.agents.nql import NestedQ, Trial
 from hrlkit.agents.nql.state import GRADIENT
-from hrlkit.envs.animat import PAPER_SECOND_BARRIER, AnimatWorld, Event
+from hrlkit.envs.animat import PAPER_DOOR, PAPER_SECOND_BARRIER, AnimatWorld, Event
 from hrlkit.errors import ConfigError
 from hrlkit.experiments.base import (
     INPUT_FILE,
@@ -37,12 +36,12 @@ from hrlkit.experiments.base import (
     Task,
     TaskResult,
     headline_numbers,
+    scalar_sink,
 )
 from hrlkit.runner.safeio import write_text
 from hrlkit.stats import km_median, mean_ci95
 
 SYSTEMS = ("hierarchical", "flat", "hierarchical_improved", "flat_improved")
-DOOR = ((5, 3), (6, 3))  # the paper's door entrance and exit
 N_PRIMITIVES = 5
 ROLES = ("A", "B", "C", "door_in", "door_out")
 
@@ -194,6 +193,10 @@ def _expected_steps(env: AnimatWorld, goal: str) -> np.ndarray:
     return _OPTIMAL[key]
 
 
+#: metrics columns that are no learning curve: the x axis, the goal's name, the start cell
+_NOT_CURVES = ("trial", "goal", "start")
+
+
 class _Recorder:
     """Collects, trial by trial, what the metrics and figures need."""
 
@@ -218,9 +221,9 @@ class _Recorder:
         if cell in self._goal_cells:
             return self._goal_cells[cell]
         xy = self.env.decode(cell)
-        if xy == DOOR[0]:
+        if xy == PAPER_DOOR[0]:
             return "door_in"
-        return "door_out" if xy == DOOR[1] else f"({xy[0]},{xy[1]})"
+        return "door_out" if xy == PAPER_DOOR[1] else f"({xy[0]},{xy[1]})"
 
     def __call__(self, tr: Trial, agent: NestedQ) -> None:
         st, env, cfg = agent.state, self.env, self.config
@@ -360,13 +363,23 @@ class AnimatExperiment(Experiment):
         env = _env(cfg)
         agent = _agent(cfg, task.system)
         rec = _Recorder(env, cfg)
+        scalars = scalar_sink(checkpoint)
+        curves = [k for k in rec.rows if k not in _NOT_CURVES]
 
         def on_trial(trial: Trial, learner: NestedQ) -> None:
             rec(trial, learner)
             if checkpoint is not None:
                 checkpoint.progress(trial.trial + 1, cfg.trials)
+            if scalars is not None:  # --tensorboard: this trial's row, at its trial index
+                scalars(trial.trial, {k: rec.rows[k][-1] for k in curves}, x="trials")
 
-        agent.learn(env, cfg.trials, rng, on_trial=on_trial, max_trial_steps=cfg.max_trial_steps)
+        result = agent.learn(
+            env,
+            episodes=cfg.trials,
+            seed=rng,
+            on_trial=on_trial,
+            max_trial_steps=cfg.max_trial_steps,
+        )
         features = [
             {
                 "behaviour": _name(N_PRIMITIVES + f["feature"]),
@@ -390,9 +403,9 @@ class AnimatExperiment(Experiment):
             "q_change": rec.q_change(agent),
             "greedy_behaviour_share": rec.greedy_share,
         }
-        steps_per_s = agent.steps / agent.seconds if agent.seconds > 0 else 0.0
+        steps_per_s = result.steps / result.seconds if result.seconds > 0 else 0.0
         return TaskResult(
-            metrics, data, {"engine_seconds": agent.seconds, "steps_per_s": steps_per_s}
+            metrics, data, {"engine_seconds": result.seconds, "steps_per_s": steps_per_s}
         )
 
     def prepare(self, config: ExperimentConfig) -> None:
@@ -403,7 +416,7 @@ class AnimatExperiment(Experiment):
         # termination rule is the config's, the same for every system)
         kinds = {s == "hierarchical_improved": s for s in cfg.systems}
         for system in kinds.values():
-            _agent(cfg, system).learn(_env(cfg), 1, np.random.default_rng(0), max_trial_steps=10)
+            _agent(cfg, system).learn(_env(cfg), episodes=1, seed=0, max_trial_steps=10)
 
     def summarize(
         self, config: ExperimentConfig, results: Mapping[str, TaskResult]
@@ -497,14 +510,16 @@ class AnimatExperiment(Experiment):
         return out
 
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
-        from hrlkit.experiments import animat_figures
+        from hrlkit.plots import animat as plots
 
-        return animat_figures.draw(_cfg(config), Path(run_dir))
+        run_dir = Path(run_dir)
+        table = write_features_csv(plots.read_summary(run_dir), run_dir / "features.csv")
+        return [table, *plots.draw(_cfg(config), run_dir)]
 
     def console(self, summary: dict[str, Any]) -> str:
-        from hrlkit.experiments import animat_figures
+        from hrlkit.plots import animat as plots
 
-        return animat_figures.report(summary)
+        return plots.report(summary)
 
 
 def _cfg(config: ExperimentConfig) -> AnimatConfig:
@@ -530,7 +545,7 @@ def _emergence(
             f
             for f in feats
             if f["criterion"] == "occurrence"
-            and min(abs(f["x"] - dx) + abs(f["y"] - dy) for dx, dy in DOOR) <= 1
+            and min(abs(f["x"] - dx) + abs(f["y"] - dy) for dx, dy in PAPER_DOOR) <= 1
         ]
         hits["door"] += bool(near)
         hits["door_both"] += {"door_in", "door_out"} <= roles
@@ -739,10 +754,6 @@ def write_features_csv(summary: dict[str, Any], path: Path) -> Path:
                 )
         write_text(path, fh.getvalue(), root=path.parent)
     return path
-
-
-def read_summary(run_dir: Path) -> dict[str, Any]:
-    return json.loads((Path(run_dir) / "summary.json").read_text())
 
 
 EXPERIMENT = AnimatExperiment()

@@ -24,7 +24,6 @@ of the constraint.
 from __future__ import annotations
 
 import functools
-import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -45,8 +44,8 @@ from hrlkit.experiments.base import (
     Task,
     TaskResult,
     claim_lines,
+    scalar_sink,
 )
-from hrlkit.runner.safeio import save_figure
 
 SYSTEMS = ("flat", "hamq", "hamq-straight")
 LABELS = {
@@ -148,9 +147,9 @@ class HamMaze(Experiment):
         def value() -> float:  # the greedy policy's exact value of the start
             if task.system == "flat":
                 return float(policy_value(model, agent.greedy_policy(), config.gamma)[s0])
-            return float(induced.policy_values(agent.greedy_choices())[s0])
+            return float(induced.policy_values(agent.greedy_policy())[s0])
 
-        return learning_curve(agent, model, checkpoints(config), rng, value)
+        return learning_curve(agent, model, checkpoints(config), rng, value, checkpoint)
 
     def summarize(self, config: Any, results: Mapping[str, TaskResult]) -> dict[str, Any]:
         optimal = optimal_values(config.move_probability, config.gamma)
@@ -203,39 +202,10 @@ class HamMaze(Experiment):
         return summary
 
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
-        import matplotlib
+        from hrlkit.plots.ham import learning_curves
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        summary = json.loads((run_dir / "summary.json").read_text())
-        out = run_dir / "figures"
-        fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=150)
-        optimal = summary["optimal_start_value"]
-        for system, v in summary["systems"].items():
-            x, y, sd = np.array(v["steps"]), np.array(v["mean_value"]), np.array(v["sd_value"])
-            ax.plot(x, y, color=COLORS[system], lw=1.5, label=LABELS[system])
-            ax.fill_between(x, y - sd, y + sd, color=COLORS[system], alpha=0.12, lw=0)
-            ax.axhline(optimal[system], color=COLORS[system], ls=":", lw=1.0)
-        ax.set_xscale("log")
-        ax.set_xlabel("Primitive steps of experience")
-        ax.set_ylabel("Value of the start state, greedy policy")
-        ax.set_ylim(-1.0 / (1.0 - config.gamma) - 2, optimal["flat"] + 5)
-        ax.set_title(
-            f"Obstacle maze, mean ± sd of {config.seeds} runs (dotted: optimal V*, V*_H)",
-            fontsize=10,
-        )
-        ax.legend(frameon=False, fontsize=8, loc="upper left")
-        for side in ("top", "right"):
-            ax.spines[side].set_visible(False)
-        fig.tight_layout()
-        written = []
-        for ext in ("png", "svg"):
-            path = out / f"learning_curves.{ext}"
-            save_figure(fig, path, root=run_dir)
-            written.append(path)
-        plt.close(fig)
-        return written
+        title = f"Obstacle maze, mean ± sd of {config.seeds} runs (dotted: optimal V*, V*_H)"
+        return learning_curves(Path(run_dir), LABELS, COLORS, gamma=config.gamma, title=title)
 
     def console(self, summary: dict[str, Any]) -> str:
         optimal = summary["optimal_start_value"]
@@ -257,12 +227,14 @@ class HamMaze(Experiment):
 
 def learning_curve(
     agent: Any, model: TabularModel, targets: np.ndarray, rng: np.random.Generator,
-    value: Callable[[], float],
+    value: Callable[[], float], checkpoint: Any = None,
 ) -> TaskResult:  # fmt: skip
     """Learn in chunks up to each of ``targets`` primitive steps (schedules carry on between
     chunks) and value the greedy policy exactly after each (``value()``): the metrics
-    ``steps``, ``value`` and ``goals_reached`` of a HAM experiment's task."""
+    ``steps``, ``value`` and ``goals_reached`` of a HAM experiment's task, each point also
+    reported to the checkpoint's scalars (``--tensorboard``) as it is made."""
     steps, values, episodes, seconds = [0], [], [0], 0.0
+    scalars = scalar_sink(checkpoint)
     for target in targets:
         result = agent.learn(model, steps=int(target) - steps[-1], seed=rng,
                              reset=steps[-1] == 0)  # fmt: skip
@@ -270,6 +242,8 @@ def learning_curve(
         steps.append(steps[-1] + result.steps)
         episodes.append(episodes[-1] + int(result.terminated.sum()))
         values.append(value())
+        if scalars is not None:
+            scalars(steps[-1], {"value": values[-1], "goals_reached": episodes[-1]}, "env steps")
     return TaskResult(
         metrics={
             "steps": np.array(steps[1:]),

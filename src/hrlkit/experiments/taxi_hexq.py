@@ -41,7 +41,13 @@ from hrlkit.core.exploration import Boltzmann
 from hrlkit.core.model import TabularModel, value_iteration
 from hrlkit.envs.dietterich_taxi import DietterichTaxiEnv
 from hrlkit.errors import ConfigError
-from hrlkit.experiments.base import Experiment, ExperimentConfig, Task, TaskResult
+from hrlkit.experiments.base import (
+    Experiment,
+    ExperimentConfig,
+    Task,
+    TaskResult,
+    scalar_sink,
+)
 from hrlkit.experiments.convergence import (
     STEPS_TO_CONVERGE,
     ConvergenceConfig,
@@ -208,7 +214,7 @@ class TaxiHexq(Experiment):
             complete = np.concatenate([np.ones(len(walk_returns), bool), result.terminated])
             discovering = np.r_[np.ones(len(walk_returns), bool), np.zeros(result.episodes, bool)]
             values = agent.value()
-            greedy = agent.evaluate(model, config.greedy_episodes, rng)
+            greedy = agent.evaluate(model, config.greedy_episodes, seed=rng)
             by_level = agent.stored_values_by_level().items()
             data.update(stored_values=agent.stored_values,
                         stored_by_level={str(e): n for e, n in by_level},  # JSON keys
@@ -226,17 +232,23 @@ class TaxiHexq(Experiment):
             values = agent.Q.max(axis=1) if flat else agent.value("Root")
             data["stored_values"] = int(agent.Q.size if flat else agent.stored_values)
             data["leaf_values"] = 0 if flat else int(agent.leaf_values)
-        data["max_value_error"] = float(np.max(np.abs(values[start] - v_star[start])))
+        error = float(np.max(np.abs(values[start] - v_star[start])))
+        # null (strict JSON) where a start state has no learned value yet: the error is unbounded
+        data["max_value_error"] = error if np.isfinite(error) else None
         timing.update(seconds=result.seconds, steps=float(result.steps))
+        metrics = {
+            "episode": np.arange(len(returns)),
+            "reward": returns,
+            "length": lengths,
+            "step_end": step_end,
+            "complete": complete,
+            "discovering": discovering,
+        }
+        scalars = scalar_sink(checkpoint)
+        if scalars is not None:  # one compiled learning call: its episodes once it returns
+            scalars.columns(metrics, "env steps", "step_end")
         return TaskResult(
-            metrics={
-                "episode": np.arange(len(returns)),
-                "reward": returns,
-                "length": lengths,
-                "step_end": step_end,
-                "complete": complete,
-                "discovering": discovering,
-            },
+            metrics=metrics,
             data=data,
             timing=timing,
         )
@@ -273,7 +285,8 @@ class TaxiHexq(Experiment):
                 part["stored_values"][system] = runs[0].data["stored_values"]
                 if system == "maxq_q":  # its primitive V(a, s), which HEXQ's level-1 E hold
                     part["maxq_leaf_values"] = runs[0].data["leaf_values"]
-                errors = np.array([r.data["max_value_error"] for r in runs])
+                errors = np.array([np.inf if r.data["max_value_error"] is None
+                                   else r.data["max_value_error"] for r in runs])  # fmt: skip
                 part["value_error"][system] = {
                     "max": float(errors.max()),
                     "median": float(np.median(errors)),

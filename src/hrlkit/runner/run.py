@@ -53,6 +53,7 @@ from hrlkit.runner.safeio import (
     RunLock,
     check_tree,
     make_dirs,
+    plain_json,
     remove_stale_temporaries,
     write_bytes,
 )
@@ -416,6 +417,7 @@ def _execute(
             str(run.checkpoint_base(t.task_id)),
             digest,
             str(run.root),
+            tensorboard,
         )
         for t in pending
     ]
@@ -426,9 +428,10 @@ def _execute(
         seconds = 0.0
         if outcome.storage:  # the task could not checkpoint (disk full): the run stops
             raise StorageError(outcome.error or "")
-        if outcome.result is not None:
+        result = outcome.result
+        if result is not None:
             try:
-                run.save_result(task, run_seed, digest, outcome.result)
+                run.save_result(task, run_seed, digest, result)
             except (ValueError, TypeError) as exc:  # an invalid result is the task's failure
                 import traceback
 
@@ -436,12 +439,7 @@ def _execute(
                     task, error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc()
                 )
             else:  # a StorageError (full disk) above stops the run: nothing is marked failed
-                seconds = outcome.result.timing.get("wall_seconds", 0.0)
-                if tensorboard:
-                    from hrlkit.runner.tensorboard import write_task_events
-
-                    make_dirs(run.tensorboard_dir, root=run.root)
-                    write_task_events(run.tensorboard_dir, task.task_id, outcome.result.metrics)
+                seconds = result.timing.get("wall_seconds", 0.0)
                 TaskCheckpoint(
                     run.checkpoint_base(task.task_id), task.task_id, digest, run.root
                 ).remove()
@@ -487,8 +485,7 @@ def finish_run(
     memory holds one result at a time, plus what the summary keeps of each."""
     results = run.results(tasks, digest)
     run.write_metrics(tasks, results)
-    summary = json.loads(dumps_json(experiment.summarize(config, results)))
-    summary = null_non_finite(summary)
+    summary = null_non_finite(plain_json(experiment.summarize(config, results)))
     timing = summary.get("timing")
     summary["timing"] = {
         **(timing if isinstance(timing, dict) else {}),

@@ -31,8 +31,9 @@
 :mod:`hrlkit.runner.safeio` (atomic, fsynced, never through a link). Nothing here is a pickle:
 a run directory someone sends you cannot execute code when you resume it or render its report.
 Every saved task is checked against the run's config hash, its own id and seed and its
-payload's digest before it is used. JSON non-finite floats are written as ``NaN``/``Infinity``
-(as Python's json module does).
+payload's digest before it is used. Every JSON file is strict JSON
+(:func:`~hrlkit.runner.safeio.dumps_json`): a task whose data or timing holds a NaN or ±inf
+fails with a one-line error naming the field.
 
 One store rather than two files per task: past ~10^4 tasks a directory of per-task files costs
 more than the tasks; a task's row also carries the SHA-256 of its record, so an edited record
@@ -58,7 +59,7 @@ import numpy as np
 
 from hrlkit.errors import CheckpointError, StorageError
 from hrlkit.experiments.base import Task, TaskResult
-from hrlkit.runner.safeio import write_stream, write_text
+from hrlkit.runner.safeio import dumps_json, write_stream, write_text
 
 RUN_FORMAT = "hrlkit-run/3"
 TASK_FORMAT = "hrlkit-task/1"
@@ -67,25 +68,6 @@ STORE_NAME = "tasks.sqlite"
 ROW_GROUP_ROWS = 1024 * 1024
 #: The files SQLite keeps beside the store while it is open (or after a kill).
 STORE_SIDE_FILES = ("-wal", "-shm", "-journal")
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
-
-
-def dumps_json(value: Any) -> str:
-    """Canonical JSON (sorted keys, two-space indent, trailing newline); NumPy values allowed."""
-    return json.dumps(value, indent=2, sort_keys=True, default=_jsonable) + "\n"
 
 
 def sha256_file(path: Path) -> str:
@@ -290,7 +272,7 @@ class RunDir:
                     else keep
                 )
             )
-        seed = saved.get("run_seed")
+        seed: Any = saved.get("run_seed")  # checked below
         problems = [
             *(["no 'experiment' name"] if not isinstance(saved.get("experiment"), str) else []),
             *(["no 'config' table"] if not isinstance(saved.get("config"), dict) else []),
@@ -390,7 +372,7 @@ class RunDir:
         if any(v.dtype == object for v in columns.values()):
             raise ValueError(f"task {task.task_id}: metrics columns must be numeric or text arrays")
         buffer = io.BytesIO()
-        np.savez(buffer, **columns)
+        np.savez(buffer, allow_pickle=False, **columns)
         payload = buffer.getvalue()
         record = {
             "format": TASK_FORMAT,

@@ -3,8 +3,8 @@
 Runs SMDP Q-learning (over primitives only, and with an option), intra-option Q-learning,
 HAMQ, HEXQ and NestedQ for fixed seeds, on deterministic and stochastic models, and prints one
 SHA-256 per run over the learner's arrays and its per-episode results. MAXQ has its own script
-(``scripts/maxq_fingerprint.py``). Compare the output before and after a change:
-``python scripts/engine_fingerprint.py > a.txt``.
+(``benchmarks/maxq_fingerprint.py``). Compare the output before and after a change:
+``python benchmarks/engine_fingerprint.py > a.txt``.
 """
 
 from __future__ import annotations
@@ -104,7 +104,8 @@ def nql_runs(trials: int) -> None:
     for system in ("hierarchical", "hierarchical_improved", "flat"):
         for seed in (0, 1):
             agent = _agent(config, system)
-            history = agent.learn(_env(config), trials, np.random.default_rng(seed))
+            result = agent.learn(_env(config), episodes=trials, seed=np.random.default_rng(seed))
+            history = result.trials
             summary = np.array([(t.behaviour, t.start, t.steps, t.reached) for t in history],
                                dtype=np.int64)  # fmt: skip
             arrays = [*agent.state, summary]
