@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from runner_helpers import task_row
 
 from hrlkit.errors import HrlkitWarning
 from hrlkit.runner.run import run_experiment
@@ -61,12 +62,9 @@ def test_every_json_file_a_run_writes_is_strict(toy: str, tmp_path: Path) -> Non
     done = run_experiment(toy, overrides=["seeds=1", "episodes=2"], out=tmp_path / "ok",
                           workers=1)  # fmt: skip
     names = {p.relative_to(done.run_dir).as_posix() for p in _strict_files(done.run_dir)}
-    assert {
-        "config.json",
-        "summary.json",
-        "outputs.json",
-        "tasks/flat__default__seed0.json",
-    } <= names
+    assert {"config.json", "summary.json", "outputs.json"} <= names
+    record = task_row(done.run_dir, "flat/default/seed0")[0]  # a task's record, in the store
+    json.loads(record, parse_constant=_reject)
     failed = run_experiment(toy, overrides=["seeds=1", "episodes=2", "fail_seed=0"],
                             out=tmp_path / "failed", workers=1)  # fmt: skip
     assert failed.failed

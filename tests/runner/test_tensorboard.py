@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from runner_helpers import forget_task
 
 from hrlkit.experiments import get_experiment
 from hrlkit.runner.run import run_experiment
@@ -99,8 +100,7 @@ def test_a_task_computed_again_leaves_no_duplicate_points(toy: str, tmp_path: Pa
     stale = TaskEvents(directory.parent, "seed0")  # an earlier attempt's file, other points
     stale(10, {"return": 99.0}, "episodes")
     stale.close()
-    for name in ("flat__default__seed0.json", "flat__default__seed0.npz"):
-        (first.run_dir / "tasks" / name).unlink()  # the documented way to recompute a task
+    forget_task(first.run_dir, "flat/default/seed0")  # the documented way to recompute a task
     again = run_experiment(toy, resume=first.run_dir, workers=1, tensorboard=True)
     metrics = RunDir(again.run_dir).load_result(get_experiment(toy).tasks(
         get_experiment(toy).Config(seeds=1, systems=["flat"]))[0]).metrics  # fmt: skip
