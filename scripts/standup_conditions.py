@@ -5,10 +5,13 @@ trials are the ones the full run has for that task. Prints, per seed, the first 
 stood and how many of the last 75 stood; then the number of seeds standing, the median first
 success (the budget for a seed that never stood) and how many of the standing seeds stand in
 ≥ 80% of their last 75 trials. ``--set`` overrides StandUpConfig fields as for ``hrlkit run``,
-``--upper`` the hierarchical conditions' HierarchicalConfig fields.
+``--upper`` the hierarchical conditions' HierarchicalConfig fields; ``--foot HEEL,TOE`` runs
+the learners on a robot with that foot (m in the shank frame, as
+``scripts/standup_robust_search.py``; the seeds' 12 cm foot: ``--foot=-0.04,0.08``).
 
     .venv/bin/python scripts/standup_conditions.py hierarchical/dX=1,servo --seeds 20 --workers 2
     .venv/bin/python scripts/standup_conditions.py flat/servo --set trials=3750 --seeds 5
+    .venv/bin/python scripts/standup_conditions.py hierarchical/dX=1,servo --foot=-0.04,0.08
 """
 
 from __future__ import annotations
@@ -17,7 +20,9 @@ import argparse
 import dataclasses
 import json
 import multiprocessing
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,11 +33,19 @@ from hrlkit.experiments.standup import EXPERIMENT, StandUpConfig, first_success
 
 
 def run_one(
-    args: tuple[dict[str, Any], dict[str, Any], str, int, int],
+    args: tuple[dict[str, Any], dict[str, Any], str, int, int, tuple[float, float] | None],
 ) -> tuple[str, int, list[bool], float]:
     """(condition, seed, each trial's success, wall s) of one task."""
-    overrides, upper, key, seed, run_seed = args
+    overrides, upper, key, seed, run_seed, foot = args
     config = StandUpConfig(**overrides)
+    if foot is not None:  # the learners' env with this foot (the feasible task is not run)
+        sys.path.insert(0, str(Path(__file__).parent))
+        from standup_robust_search import variant
+
+        def env(config: StandUpConfig) -> Any:
+            return variant(foot[0], foot[1], config.hip_torque_limit, config.knee_torque_limit)
+
+        EXPERIMENT.env = env  # type: ignore[method-assign]
     if upper:  # the condition's learner with these HierarchicalConfig fields changed
         build = EXPERIMENT.hierarchical
 
@@ -59,14 +72,16 @@ def main() -> None:
     parser.add_argument(
         "--upper", action="append", default=[], help="HierarchicalConfig FIELD=JSON value"
     )
+    parser.add_argument("--foot", help="HEEL,TOE (m): the robot's foot (default the model's)")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--json", help="write the per-seed successes here")
     args = parser.parse_args()
     overrides = {k: json.loads(v) for k, v in (s.split("=", 1) for s in args.set)}
     upper = {k: json.loads(v) for k, v in (s.split("=", 1) for s in args.upper)}
     budget = StandUpConfig(**overrides).trials
+    foot = tuple(float(v) for v in args.foot.split(",")) if args.foot else None
     jobs = [
-        (overrides, upper, key, seed, args.run_seed)
+        (overrides, upper, key, seed, args.run_seed, foot)
         for key in args.conditions
         for seed in range(args.first_seed, args.first_seed + args.seeds)
     ]
@@ -87,7 +102,7 @@ def main() -> None:
         print(
             f"{key}: {len(standing)}/{len(per_seed)} seeds stood, median first success "
             f"{np.median(firsts):.0f} (budget {budget}), {keep} of {len(standing)} stand in "
-            f">= 80% of their last 75 trials; {overrides} {upper}"
+            f">= 80% of their last 75 trials; {overrides} {upper} foot {foot or 'default'}"
         )
     if args.json:
         with open(args.json, "w") as f:

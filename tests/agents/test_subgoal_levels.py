@@ -478,3 +478,38 @@ def test_restore_continues_from_learned_and_refuses_an_older_checkpoint() -> Non
     old = {k: v for k, v in state.items() if k != "counts"}
     with pytest.raises(CheckpointError, match=r"lacks counts.*delete the task's checkpoint"):
         HierarchicalStandUp(HierarchicalConfig(step=1.0)).restore(old, env.dt)
+
+
+def test_a_sub_goal_into_the_final_goal_from_elsewhere_is_reached_before_it_is_held() -> None:
+    env = StandUp()
+    for approach in (True, False):
+        agent = HierarchicalStandUp(HierarchicalConfig(approach_final_goal=approach))
+        grid = agent.grid
+        goal = grid.cell(np.array([env.theta_m_upright, 0.0, 0.0]))
+        beside = grid.cell(np.array([env.theta_m_upright, 1.0, 1.0]))  # the crouch's cell
+        assert grid.neighbour(beside, np.array([0, -1, -1])) == goal
+        assert agent.holds(goal, goal, goal)  # "stay" in the final goal's cell: held
+        assert agent.holds(beside, goal, goal) is not approach  # from beside: reached first
+        assert not agent.holds(goal, beside, goal)  # leaving it is an ordinary sub-goal
+    off = HierarchicalStandUp(HierarchicalConfig(final_goal_holds=False))
+    assert not off.holds(goal, goal, goal)
+
+
+def test_the_final_goals_modules_get_the_balance_reflex_and_keep_it_on_restore() -> None:
+    gains = (1.0, 0.2, -0.5, 0.0)
+    env = StandUp()
+    agent = HierarchicalStandUp(
+        HierarchicalConfig(hold_balance=gains), LowerLevel(servo=Servo(kd=0.07))
+    )
+    grid = agent.grid
+    goal = grid.cell(np.array([env.theta_m_upright, 0.0, 0.0]))
+    beside = grid.cell(np.array([env.theta_m_upright, 1.0, 1.0]))
+    assert agent._module(beside, goal, env.dt).servo.balance == gains
+    assert agent._module(goal, goal, env.dt).servo.balance == gains
+    assert agent._module(goal, beside, env.dt).servo.balance == (0.0, 0.0, 0.0, 0.0)
+    again = HierarchicalStandUp(agent.config, LowerLevel(servo=Servo(kd=0.07)))
+    again.restore(agent.learned(), env.dt)
+    assert again.lower.modules[(beside, goal)].servo.balance == gains
+    assert again.lower.modules[(goal, beside)].servo.balance == (0.0, 0.0, 0.0, 0.0)
+    bare = HierarchicalStandUp(HierarchicalConfig(hold_balance=gains))  # no servo: no reflex
+    assert bare._module(beside, goal, env.dt).servo is None

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from hrlkit.cli import main
 from hrlkit.experiments.base import Task
@@ -110,3 +111,10 @@ def test_an_impossible_task_is_a_one_line_error_and_exit_2(
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:")
     assert setting.split("=")[0] in lines[0]
+
+
+def test_frame_skip_sets_the_control_interval_of_the_learners_env() -> None:
+    assert StandUpExperiment.env(StandUpConfig(frame_skip=20)).dt == pytest.approx(0.02)
+    assert StandUpExperiment.env(StandUpConfig()).dt == pytest.approx(0.01)
+    with pytest.raises(ValidationError):
+        StandUpConfig(frame_skip=100)  # the lower level needs dt < κ = 0.1 s

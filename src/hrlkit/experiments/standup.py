@@ -85,6 +85,13 @@ class StandUpConfig(ExperimentConfig):
         description="length of a trial (s; the registered time limit: 3 s); at least one "
         "control step (0.01 s)",
     )
+    frame_skip: int = Field(
+        10,
+        ge=1,
+        le=99,
+        description="the control interval in 1 ms physics steps (the env's frame_skip; 10: "
+        "10 ms); below 100, the lower level's eligibility time constant κ = 0.1 s",
+    )
     ablation_step: float = Field(
         0.5, gt=0, le=1.5, description="ΔX (rad) of the step-size ablation"
     )
@@ -142,7 +149,9 @@ class StandUpExperiment(Experiment):
     def env(config: StandUpConfig) -> StandUp:
         """The env of the learning tasks (its torque limits from ``config``)."""
         return StandUp(
-            hip_torque_limit=config.hip_torque_limit, knee_torque_limit=config.knee_torque_limit
+            hip_torque_limit=config.hip_torque_limit,
+            knee_torque_limit=config.knee_torque_limit,
+            frame_skip=config.frame_skip,
         )
 
     @staticmethod

@@ -240,9 +240,12 @@ class LowerLevel:
     learns a correction around this servo towards the sub-goal's posture."""
     modules: dict[tuple[int, int], SubgoalModule] = field(default_factory=dict)
 
-    def module(self, from_id: int, to_id: int, dt: float) -> SubgoalModule:
+    def module(
+        self, from_id: int, to_id: int, dt: float, servo: Servo | None = None
+    ) -> SubgoalModule:
         """The module of the transition from_id → to_id (a fresh one with zero weights the
-        first time: no torque, or the bare servo)."""
+        first time: no torque, or the bare servo; ``servo``, if given, replaces the level's
+        servo in a module created now)."""
         key = (from_id, to_id)
         if key not in self.modules:
 
@@ -251,5 +254,6 @@ class LowerLevel:
 
             c = 1.0 if self.servo is None else self.servo.correction
             agent = ContinuousActorCritic(net(1), net(2), np.full(2, c), dt, self.config)
-            self.modules[key] = SubgoalModule(from_id, to_id, agent, self.rewards, self.servo)
+            own = self.servo if servo is None or self.servo is None else servo
+            self.modules[key] = SubgoalModule(from_id, to_id, agent, self.rewards, own)
         return self.modules[key]

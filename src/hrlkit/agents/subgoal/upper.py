@@ -31,6 +31,7 @@ choices have been tried least.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -263,6 +264,22 @@ class HierarchicalConfig:
     seeds within 750 trials, greedy in 7/8. False: it acts greedily there (its critic still
     learns; its actor, which learns from the noise, does not)."""
 
+    approach_final_goal: bool = True
+    """Whether a sub-goal into the final goal's cell, chosen from another cell, is an ordinary
+    sub-goal (its module explores and learns, it is reached on entering the cell and may be
+    missed), after which a robot on its feet there holds the final goal
+    (``final_goal_holds``), rather than being held from where it was chosen. Held from the
+    neighbouring cell, the module that makes the last, largest move of the stand-up (an
+    unfold of ~1.4 rad in both joints under ΔX = 1) ran greedily (``hold_explores``), so its
+    actor never learned: the learner stood up by luck and then fell on nearly every return
+    (measured: tuning seed 0, 1 of 31 such transitions stood)."""
+
+    hold_balance: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    """The balance reflex (:attr:`Servo.balance`: hip and knee target shifts per θ0 and θ̇0)
+    of the servo of the final goal's modules (those into its cell), if the lower level has a
+    servo: standing still on a free foot needs the shank's pitch fed back, which a PD servo on
+    the joints alone does not do. Zero: the level's servo unchanged."""
+
     def grid(self) -> Grid:
         """The grid of cells of side ΔX over X, aligned so that the standing posture
         (θ1, θ2) = (0, 0) is the centre of a cell: its sub-goal is then exactly upright."""
@@ -374,8 +391,8 @@ class HierarchicalStandUp:
             self.counts[x, u] += 1
             to = self.grid.neighbour(cell, self.steps[u])
             target = self.grid.centre(to)
-            module = self.lower.module(x % self._module_states, to, env.dt)
-            final = cfg.final_goal_holds and self._at_goal(to, goal)
+            module = self._module(x % self._module_states, to, env.dt)
+            final = self.holds(cell, to, goal)
             used.append(module)
             tr = module.run_transition(
                 env, obs, info, target, self._tolerance, rng,
@@ -400,7 +417,7 @@ class HierarchicalStandUp:
             ):
                 # On its feet in the final goal's cell: the final goal is achieved once held,
                 # so its module holds it for the rest of the trial (no further decision).
-                holder = self.lower.module(x_next % self._module_states, goal, env.dt)
+                holder = self._module(x_next % self._module_states, goal, env.dt)
                 used.append(holder)
                 held = holder.run_transition(
                     env, obs, info, self.grid.centre(goal), self._tolerance, rng,
@@ -450,6 +467,29 @@ class HierarchicalStandUp:
         return HierarchicalTrial(
             tr.outcome == "stood", tr.outcome == "fallen", info["time"], max_y, subgoals, outcomes
         )
+
+    def holds(self, cell: int, to: int, goal: int) -> bool:
+        """Whether the sub-goal from ``cell`` into cell ``to`` is the final goal, held for the
+        rest of the trial (``final_goal_holds``): ``to`` is the final goal's cell (``goal``)
+        and, with ``approach_final_goal``, ``cell`` is too (else it is reached first)."""
+        cfg = self.config
+        if not (cfg.final_goal_holds and self._at_goal(to, goal)):
+            return False
+        return not cfg.approach_final_goal or self._at_goal(cell, goal)
+
+    def _module(self, from_id: int, to_id: int, dt: float) -> SubgoalModule:
+        """The lower level's module from_id → to_id; one into the upright joint cell (the
+        final goal's joints) is created with the servo's balance reflex set to
+        ``hold_balance`` (if there is a servo)."""
+        servo = self.lower.servo
+        upright = np.unravel_index(self.grid.cell(np.array([X_LOW[0], 0.0, 0.0])), self.grid.shape)
+        if (
+            servo is not None
+            and any(self.config.hold_balance)
+            and np.unravel_index(to_id, self.grid.shape)[1:] == upright[1:]
+        ):
+            servo = dataclasses.replace(servo, balance=self.config.hold_balance)
+        return self.lower.module(from_id, to_id, dt, servo)
 
     def _at_goal(self, cell: int, goal: int) -> bool:
         """Whether ``cell`` is the final goal's: the same cell, or under ``subgoal_space``
@@ -507,7 +547,7 @@ class HierarchicalStandUp:
             state["module_keys"], state["module_v"], state["module_w"],
             state["module_target_velocity"], state["module_successes"], strict=True,
         ):  # fmt: skip
-            m = self.lower.module(int(a), int(b), dt)
+            m = self._module(int(a), int(b), dt)
             m.agent.critic.weights[0] = v
             m.agent.actor.weights[:] = w
             m.target_velocity = np.array(tv)
