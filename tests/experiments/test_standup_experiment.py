@@ -118,3 +118,15 @@ def test_frame_skip_sets_the_control_interval_of_the_learners_env() -> None:
     assert StandUpExperiment.env(StandUpConfig()).dt == pytest.approx(0.01)
     with pytest.raises(ValidationError):
         StandUpConfig(frame_skip=100)  # the lower level needs dt < κ = 0.1 s
+
+
+def test_the_balance_reflex_is_in_the_final_goals_and_the_flat_servo_only() -> None:
+    from hrlkit.agents.subgoal.lower import BALANCE_REFLEX
+
+    on, off = StandUpConfig(), StandUpConfig(balance_reflex=False)
+    condition = next(iter(StandUpExperiment().conditions(on)))
+    assert StandUpExperiment().hierarchical(on, condition).config.hold_balance == BALANCE_REFLEX
+    assert not any(StandUpExperiment().hierarchical(off, condition).config.hold_balance)
+    assert StandUpExperiment.servo(on, standing=True).balance == BALANCE_REFLEX
+    assert not any(StandUpExperiment.servo(on).balance)  # the other sub-goals' servo
+    assert not any(StandUpExperiment.servo(off, standing=True).balance)

@@ -28,7 +28,7 @@ from pydantic import Field
 
 from hrlkit.agents.subgoal.actor_critic import ActorCriticConfig
 from hrlkit.agents.subgoal.flat import FlatActorCritic
-from hrlkit.agents.subgoal.lower import LowerLevel, Servo
+from hrlkit.agents.subgoal.lower import BALANCE_REFLEX, LowerLevel, Servo
 from hrlkit.agents.subgoal.upper import HierarchicalConfig, HierarchicalStandUp
 from hrlkit.envs.standup import StandUp
 from hrlkit.envs.standup_control import TriggeredPD, rollout
@@ -105,6 +105,12 @@ class StandUpConfig(ExperimentConfig):
         description="lower-level actors (and a second flat condition) learn a correction "
         "around a PD servo towards the sub-goal's (flat: the standing) posture",
     )
+    balance_reflex: bool = Field(
+        True,
+        description="the servo towards standing (the hierarchical final goal's modules, the "
+        "flat servo) adds the feasible controller's balance reflex once the seat is off the "
+        "floor (HierarchicalConfig.hold_balance)",
+    )
     servo_kp: float = Field(5.0, ge=0, description="the servo's kp (1/rad, normalised torque)")
     servo_kd: float = Field(0.07, ge=0, description="the servo's kd (s/rad, normalised torque)")
     noise_sigma: float = Field(
@@ -155,8 +161,11 @@ class StandUpExperiment(Experiment):
         )
 
     @staticmethod
-    def servo(config: StandUpConfig) -> Servo:
-        return Servo(config.servo_kp, config.servo_kd)
+    def servo(config: StandUpConfig, standing: bool = False) -> Servo:
+        """The lower level's servo; ``standing``: the flat learner's, towards the standing
+        posture, with the balance reflex if ``config.balance_reflex``."""
+        balance = BALANCE_REFLEX if standing and config.balance_reflex else (0.0,) * 4
+        return Servo(config.servo_kp, config.servo_kd, balance=balance)
 
     @staticmethod
     def actor_critic(config: StandUpConfig) -> ActorCriticConfig:
@@ -221,7 +230,7 @@ class StandUpExperiment(Experiment):
         if task.system == "flat":
             learner = FlatActorCritic(
                 config=self.actor_critic(config),
-                servo=self.servo(config) if task.condition == "servo" else None,
+                servo=self.servo(config, standing=True) if task.condition == "servo" else None,
             )
             agent = learner.build(env)
             limit = round(config.trial_time / env.dt)  # control steps (3 s: 300, registered)
@@ -296,7 +305,8 @@ class StandUpExperiment(Experiment):
     def hierarchical(self, config: StandUpConfig, condition: str) -> HierarchicalStandUp:
         """A fresh hierarchical learner of ``condition``."""
         upper, servo = self.conditions(config)[condition]
-        upper = dataclasses.replace(upper, trial_time=config.trial_time)
+        hold = BALANCE_REFLEX if config.balance_reflex else (0.0,) * 4
+        upper = dataclasses.replace(upper, trial_time=config.trial_time, hold_balance=hold)
         lower = LowerLevel(
             config=self.actor_critic(config), servo=self.servo(config) if servo else None
         )

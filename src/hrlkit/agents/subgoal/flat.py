@@ -40,8 +40,8 @@ class FlatActorCritic:
 
     With a ``servo`` the actor learns a correction around a PD servo towards the standing
     posture (θ1, θ2) = (0, 0), the final goal: the same structural prior as a hierarchical lower
-    level with a servo (:class:`~hrlkit.agents.subgoal.lower.Servo`), so that the two compare
-    fairly.
+    level with a servo (:class:`~hrlkit.agents.subgoal.lower.Servo`, its balance reflex acting
+    once the seat is off the floor), so that the two compare fairly.
     """
 
     n_per_dim: tuple[int, ...] = (5, 5, 5, 3, 3, 3)
@@ -71,7 +71,7 @@ class FlatActorCritic:
         for _ in range(max_steps):
             u = agent.act(x, rng)
             if self.servo is not None:
-                u = self.servo.torque(obs, standing_posture, u)
+                u = self.servo.torque(obs, standing_posture, u, info["lifted"])
             obs, reward, terminated, _, info = env.step(u)
             agent.update(x, 0.0, obs[:6], terminal_value=reward if terminated else None)
             x = obs[:6]

@@ -98,6 +98,12 @@ class LowerRewards:
         return math.exp(-float(np.sum((theta_dot - target_dot) ** 2)) / self.s_theta_dot**2)
 
 
+#: The balance law of the feasible controller (``envs/assets/standup_controller.json``'s
+#: ``balance_gains``, rounded) as :attr:`Servo.balance` gains (hip θ0, hip θ̇0, knee θ0, knee
+#: θ̇0): found with that controller by ``scripts/standup_robust_search.py``, not on any learner.
+BALANCE_REFLEX = (1.44, 0.27, -0.52, -0.013)
+
+
 @dataclass(frozen=True)
 class Servo:
     """A PD servo on the joints towards a target posture, around which an actor learns.

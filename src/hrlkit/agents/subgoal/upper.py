@@ -39,7 +39,13 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hrlkit.agents.subgoal.lower import LowerLevel, SubgoalModule, Transition, upper_state
+from hrlkit.agents.subgoal.lower import (
+    BALANCE_REFLEX,
+    LowerLevel,
+    SubgoalModule,
+    Transition,
+    upper_state,
+)
 from hrlkit.core.exploration import Boltzmann, select_action
 from hrlkit.core.schedules import Schedule
 from hrlkit.core.updates import Traces, peng_q_lambda_update, traces_clear
@@ -274,11 +280,12 @@ class HierarchicalConfig:
     actor never learned: the learner stood up by luck and then fell on nearly every return
     (measured: tuning seed 0, 1 of 31 such transitions stood)."""
 
-    hold_balance: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    hold_balance: tuple[float, float, float, float] = BALANCE_REFLEX
     """The balance reflex (:attr:`Servo.balance`: hip and knee target shifts per θ0 and θ̇0)
-    of the servo of the final goal's modules (those into its cell), if the lower level has a
-    servo: standing still on a free foot needs the shank's pitch fed back, which a PD servo on
-    the joints alone does not do. Zero: the level's servo unchanged."""
+    of the servo of the final goal's modules (those into the upright joint cell), if the lower
+    level has a servo: standing still on a free foot needs the shank's pitch fed back, which a
+    PD servo on the joints alone does not do. Default: the feasible controller's balance law
+    (:data:`~hrlkit.agents.subgoal.lower.BALANCE_REFLEX`); zero: the level's servo unchanged."""
 
     def grid(self) -> Grid:
         """The grid of cells of side ΔX over X, aligned so that the standing posture
