@@ -279,11 +279,14 @@ def test_upper_state_separates_sitting_from_lifted_and_the_final_goal_is_held() 
 def bare_servo_successes(seed: int, trials: int, **config: object) -> list[bool]:
     """Each trial's success for the upper level alone: every sub-goal executed by the bare
     servo (no noise, no learning below), X sub-goals and an exploring hold as in the seed,
-    misses followed by a new decision, β held at 20, the rest of ``config`` on top."""
+    misses followed by a new decision, β held at 20, the final goal held from where it is
+    chosen and without a balance reflex (as when the claims below were measured), the rest of
+    ``config`` on top."""
 
     quiet = ActorCriticConfig(noise_sigma=0.0, eta_actor=0.0)
     cfg = HierarchicalConfig(
         beta_rate=0.0, subgoal_space="X", hold_explores=True, miss_ends_trial=False,
+        approach_final_goal=False, hold_balance=(0.0, 0.0, 0.0, 0.0),
         **config,  # type: ignore[arg-type]
     )  # fmt: skip
     agent = HierarchicalStandUp(cfg, LowerLevel(servo=Servo(kd=0.07), config=quiet))
