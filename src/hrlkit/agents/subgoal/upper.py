@@ -276,9 +276,8 @@ class HierarchicalConfig:
     missed), after which a robot on its feet there holds the final goal
     (``final_goal_holds``), rather than being held from where it was chosen. Held from the
     neighbouring cell, the module that makes the last, largest move of the stand-up (an
-    unfold of ~1.4 rad in both joints under ΔX = 1) ran greedily (``hold_explores``), so its
-    actor never learned: the learner stood up by luck and then fell on nearly every return
-    (measured: tuning seed 0, 1 of 31 such transitions stood)."""
+    unfold of ~1.4 rad in both joints under ΔX = 1) runs greedily (``hold_explores``), so its
+    actor never learns."""
 
     hold_balance: tuple[float, float, float, float] = BALANCE_REFLEX
     """The balance reflex (:attr:`Servo.balance`: hip and knee target shifts per θ0 and θ̇0)
