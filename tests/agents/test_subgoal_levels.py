@@ -364,21 +364,22 @@ def test_a_missed_sub_goal_ends_the_trial_as_a_failure() -> None:
 
 @pytest.mark.slow
 def test_the_default_hierarchical_learner_on_four_of_the_experiments_seeds() -> None:
-    # README's claims at the paper's budget, on seeds 4-7 of `hrlkit run standup`'s default
-    # condition with the run's own streams: when this was written seeds 6 and 7 stood (first
-    # at trials 273 and 222), 4 and 5 did not, and neither kept standing (0 of its last 75
-    # trials; 3 and 4 trials stood in all). ~5 min.
+    # The experiment's claims at the paper's budget, on seeds 0-3 of `hrlkit run standup`'s
+    # default condition with the run's own streams (scripts/standup_conditions.py): when this
+    # was written seeds 0, 2 and 3 stood (first at trials 293, 270, 409), seed 1 did not, and
+    # only seed 0 kept standing (75 of its last 75 trials; seeds 2 and 3 stood once). ~5 min.
     config = StandUpConfig()
     condition = next(iter(EXPERIMENT.conditions(config)))
-    stood, kept = [], 0
-    for seed in range(4, 8):
+    stood, kept = [], []
+    for seed in range(4):
         task = Task("hierarchical", condition, seed)
         rng = np.random.default_rng(task.seed_sequence(0))
         success = EXPERIMENT.run_task(config, task, rng).metrics["success"]
         if success.any():
             stood.append(seed)
-            kept += success[-75:].mean() >= 0.8
-    assert stood == [6, 7] and kept == 0
+            if success[-75:].mean() >= 0.8:
+                kept.append(seed)
+    assert stood == [0, 2, 3] and kept == [0]
 
 
 def test_a_checkpoint_keeps_each_modules_successes() -> None:
