@@ -25,9 +25,9 @@ the state includes the seat's contact and whether the robot moves (``lifted_stat
 the trial's end is terminal (``deadline_terminal``); on its feet in the final goal's cell
 the final goal is held for the rest of the trial (``final_goal_holds``), greedily
 (``hold_explores``), once a sub-goal into that cell has been reached (``approach_final_goal``),
-with a balance reflex in its servo (``hold_balance``); Q starts optimistic with a high β (``q_init``, ``beta0``) so the search
-over sub-goals is systematic, and a count-based bonus (``count_bonus``) keeps optimism where
-choices have been tried least.
+with a balance reflex in its servo (``hold_balance``); Q starts optimistic with a high β
+(``q_init``, ``beta0``) so the search over sub-goals is systematic, and a count-based bonus
+(``count_bonus``) keeps optimism where choices have been tried least.
 """
 
 from __future__ import annotations
