@@ -18,7 +18,7 @@ import subprocess
 import sys
 
 PROBE = r"""
-import json, sys, time
+import inspect, json, sys, time
 import numpy as np
 import hrlkit
 from hrlkit import EpsilonGreedy, Option, SMDPQLearning, TabularModel
@@ -57,11 +57,19 @@ elif name == "hexq":
 if name.startswith("nql_"):
     from hrlkit.experiments.animat import AnimatConfig, _agent, _env
     cfg, system = AnimatConfig(), name[4:]
-    _agent(cfg, system).learn(_env(cfg), episodes=1, seed=1)
-    agent = _agent(cfg, system)
-    start = time.thread_time()
-    result = agent.learn(_env(cfg), episodes=steps, seed=0)
-    rate = result.steps / (time.thread_time() - start)
+    if "trials" in inspect.signature(hrlkit.NestedQ.learn).parameters:  # a tree from before
+        # the agent protocol (issue 12): learn(env, trials, rng), the steps on the agent
+        _agent(cfg, system).learn(_env(cfg), 1, np.random.default_rng(1))
+        agent = _agent(cfg, system)
+        start = time.thread_time()
+        agent.learn(_env(cfg), steps, np.random.default_rng(0))
+        rate = agent.steps / (time.thread_time() - start)
+    else:
+        _agent(cfg, system).learn(_env(cfg), episodes=1, seed=1)
+        agent = _agent(cfg, system)
+        start = time.thread_time()
+        result = agent.learn(_env(cfg), episodes=steps, seed=0)
+        rate = result.steps / (time.thread_time() - start)
 else:
     make().learn(model, 1000, seed=1)
     agent = make()

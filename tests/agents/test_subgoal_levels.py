@@ -274,11 +274,14 @@ def test_upper_state_separates_sitting_from_lifted_and_the_final_goal_is_held() 
 def bare_servo_successes(seed: int, trials: int, **config: object) -> list[bool]:
     """Each trial's success for the upper level alone: every sub-goal executed by the bare
     servo (no noise, no learning below), X sub-goals and an exploring hold as in the seed,
-    misses followed by a new decision, β held at 20, the rest of ``config`` on top."""
+    misses followed by a new decision, β held at 20, the final goal held from where it is
+    chosen and without a balance reflex (as when the claims below were measured), the rest of
+    ``config`` on top."""
 
     quiet = ActorCriticConfig(noise_sigma=0.0, eta_actor=0.0)
     cfg = HierarchicalConfig(
         beta_rate=0.0, subgoal_space="X", hold_explores=True, miss_ends_trial=False,
+        approach_final_goal=False, hold_balance=(0.0, 0.0, 0.0, 0.0),
         **config,  # type: ignore[arg-type]
     )  # fmt: skip
     agent = HierarchicalStandUp(cfg, LowerLevel(servo=Servo(kd=0.07), config=quiet))
@@ -356,21 +359,22 @@ def test_a_missed_sub_goal_ends_the_trial_as_a_failure() -> None:
 
 @pytest.mark.slow
 def test_the_default_hierarchical_learner_on_four_of_the_experiments_seeds() -> None:
-    # The docs' claims at the paper's budget, on seeds 4-7 of `hrlkit run standup`'s default
-    # condition with the run's own streams: when this was written seeds 6 and 7 stood (first
-    # at trials 273 and 222), 4 and 5 did not, and neither kept standing (0 of its last 75
-    # trials; 3 and 4 trials stood in all). ~5 min.
+    # The experiment's claims at the paper's budget, on seeds 0-3 of `hrlkit run standup`'s
+    # default condition with the run's own streams (scripts/standup_conditions.py): when this
+    # was written seeds 0, 2 and 3 stood (first at trials 293, 270, 409), seed 1 did not, and
+    # only seed 0 kept standing (75 of its last 75 trials; seeds 2 and 3 stood once). ~5 min.
     config = StandUpConfig()
     condition = next(iter(EXPERIMENT.conditions(config)))
-    stood, kept = [], 0
-    for seed in range(4, 8):
+    stood, kept = [], []
+    for seed in range(4):
         task = Task("hierarchical", condition, seed)
         rng = np.random.default_rng(task.seed_sequence(0))
         success = EXPERIMENT.run_task(config, task, rng).metrics["success"]
         if success.any():
             stood.append(seed)
-            kept += success[-75:].mean() >= 0.8
-    assert stood == [6, 7] and kept == 0
+            if success[-75:].mean() >= 0.8:
+                kept.append(seed)
+    assert stood == [0, 2, 3] and kept == [0]
 
 
 def test_a_checkpoint_keeps_each_modules_successes() -> None:
@@ -473,3 +477,38 @@ def test_restore_continues_from_learned_and_refuses_an_older_checkpoint() -> Non
     old = {k: v for k, v in state.items() if k != "counts"}
     with pytest.raises(CheckpointError, match=r"lacks counts.*delete the task's checkpoint"):
         HierarchicalStandUp(HierarchicalConfig(step=1.0)).restore(old, env.dt)
+
+
+def test_a_sub_goal_into_the_final_goal_from_elsewhere_is_reached_before_it_is_held() -> None:
+    env = StandUp()
+    for approach in (True, False):
+        agent = HierarchicalStandUp(HierarchicalConfig(approach_final_goal=approach))
+        grid = agent.grid
+        goal = grid.cell(np.array([env.theta_m_upright, 0.0, 0.0]))
+        beside = grid.cell(np.array([env.theta_m_upright, 1.0, 1.0]))  # the crouch's cell
+        assert grid.neighbour(beside, np.array([0, -1, -1])) == goal
+        assert agent.holds(goal, goal, goal)  # "stay" in the final goal's cell: held
+        assert agent.holds(beside, goal, goal) is not approach  # from beside: reached first
+        assert not agent.holds(goal, beside, goal)  # leaving it is an ordinary sub-goal
+    off = HierarchicalStandUp(HierarchicalConfig(final_goal_holds=False))
+    assert not off.holds(goal, goal, goal)
+
+
+def test_the_final_goals_modules_get_the_balance_reflex_and_keep_it_on_restore() -> None:
+    gains = (1.0, 0.2, -0.5, 0.0)
+    env = StandUp()
+    agent = HierarchicalStandUp(
+        HierarchicalConfig(hold_balance=gains), LowerLevel(servo=Servo(kd=0.07))
+    )
+    grid = agent.grid
+    goal = grid.cell(np.array([env.theta_m_upright, 0.0, 0.0]))
+    beside = grid.cell(np.array([env.theta_m_upright, 1.0, 1.0]))
+    assert agent._module(beside, goal, env.dt).servo.balance == gains
+    assert agent._module(goal, goal, env.dt).servo.balance == gains
+    assert agent._module(goal, beside, env.dt).servo.balance == (0.0, 0.0, 0.0, 0.0)
+    again = HierarchicalStandUp(agent.config, LowerLevel(servo=Servo(kd=0.07)))
+    again.restore(agent.learned(), env.dt)
+    assert again.lower.modules[(beside, goal)].servo.balance == gains
+    assert again.lower.modules[(goal, beside)].servo.balance == (0.0, 0.0, 0.0, 0.0)
+    bare = HierarchicalStandUp(HierarchicalConfig(hold_balance=gains))  # no servo: no reflex
+    assert bare._module(beside, goal, env.dt).servo is None

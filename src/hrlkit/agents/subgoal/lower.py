@@ -99,6 +99,12 @@ class LowerRewards:
         return math.exp(-float(np.sum((theta_dot - target_dot) ** 2)) / self.s_theta_dot**2)
 
 
+#: The balance law of the feasible controller (``envs/assets/standup_controller.json``'s
+#: ``balance_gains``, rounded) as :attr:`Servo.balance` gains (hip θ0, hip θ̇0, knee θ0, knee
+#: θ̇0): found with that controller by ``scripts/standup_robust_search.py``, not on any learner.
+BALANCE_REFLEX = (1.44, 0.27, -0.52, -0.013)
+
+
 @dataclass(frozen=True)
 class Transition:
     """One sub-goal transition as the upper level sees it.
@@ -192,9 +198,12 @@ class LowerLevel:
     learns a correction around this servo towards the sub-goal's posture."""
     modules: dict[tuple[int, int], SubgoalModule] = field(default_factory=dict)
 
-    def module(self, from_id: int, to_id: int, dt: float) -> SubgoalModule:
+    def module(
+        self, from_id: int, to_id: int, dt: float, servo: Servo | None = None
+    ) -> SubgoalModule:
         """The module of the transition from_id → to_id (a fresh one with zero weights the
-        first time: no torque, or the bare servo)."""
+        first time: no torque, or the bare servo; ``servo``, if given, replaces the level's
+        servo in a module created now)."""
         key = (from_id, to_id)
         if key not in self.modules:
 
@@ -203,5 +212,6 @@ class LowerLevel:
 
             c = 1.0 if self.servo is None else self.servo.correction
             agent = ContinuousActorCritic(net(1), net(2), np.full(2, c), dt, self.config)
-            self.modules[key] = SubgoalModule(from_id, to_id, agent, self.rewards, self.servo)
+            own = self.servo if servo is None or self.servo is None else servo
+            self.modules[key] = SubgoalModule(from_id, to_id, agent, self.rewards, own)
         return self.modules[key]
