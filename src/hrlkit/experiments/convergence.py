@@ -182,25 +182,3 @@ def convergence(config: ConvergenceConfig, curves: np.ndarray, grid: np.ndarray)
         "bootstrap_converged": float(settled.mean()),
         "asymptote": asymptote if np.isfinite(asymptote) else None,  # None: no trial ended
     }
-
-
-def style_curve_axes(ax: Any, means: list[np.ndarray], note: str) -> None:
-    """The taxi learning-curve axes: every mean curve inside (a symmetric-log y axis, linear
-    within 100 of zero, so that the early trials of thousands of steps and the asymptote near
-    zero both show), and the legend with ``note`` beside the axes, off the data."""
-    from matplotlib.lines import Line2D
-
-    finite = [m[np.isfinite(m)] for m in means]
-    low = min((float(m.min()) for m in finite if m.size), default=-150.0)
-    ax.set_yscale("symlog", linthresh=100.0, linscale=2.0)
-    bottom = min(-150.0, 1.15 * low)
-    ax.set_ylim(bottom, 30.0)
-    ticks = [t for t in (20, 0, -20, -50, -100, -200, -500, -1000, -2000, -5000, -10000)
-             if t >= bottom]  # fmt: skip
-    ax.set_yticks(ticks, [f"{t:g}" for t in ticks])
-    ax.minorticks_off()
-    handles, labels = ax.get_legend_handles_labels()
-    handles.append(Line2D([], [], color="0.4", ls=":", lw=1.0))
-    labels.append(note)
-    ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False,
-              fontsize=8)  # fmt: skip

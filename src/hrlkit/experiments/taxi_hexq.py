@@ -24,7 +24,6 @@ from __future__ import annotations
 import functools
 import json
 import time
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Self
@@ -54,10 +53,9 @@ from hrlkit.experiments.convergence import (
     convergence,
     convergence_runs,
     learning_curve,
-    style_curve_axes,
 )
 from hrlkit.experiments.taxi_maxq import TaxiMaxqConfig, make_agent
-from hrlkit.runner.safeio import save_figure, write_text
+from hrlkit.runner.safeio import write_text
 
 SYSTEMS = ("flat_q", "maxq_q", "hexq")
 CONDITIONS = ("deterministic", "fickle")
@@ -319,11 +317,9 @@ class TaxiHexq(Experiment):
         return summary
 
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
         import pyarrow.parquet as pq
+
+        from hrlkit.plots.taxi_hexq import learning_curves, level1
 
         table = pq.read_table(run_dir / "metrics.parquet")
         col = {n: table.column(n).to_numpy(zero_copy_only=False) for n in table.column_names}
@@ -341,8 +337,7 @@ class TaxiHexq(Experiment):
             if not in_condition.any():
                 continue
             grid = _grid(config, condition)
-            fig, ax = plt.subplots(figsize=(9.0, 4.2), dpi=150)
-            means = []
+            drawn = []
             for system in SYSTEMS:
                 rows = in_condition & (col["system"] == system) & col["complete"]
                 if not rows.any():
@@ -353,45 +348,23 @@ class TaxiHexq(Experiment):
                     order = np.argsort(col["episode"][mine])
                     curves.append(learning_curve(col["step_end"][mine][order],
                                                  col["reward"][mine][order], grid))  # fmt: skip
-                curves_arr = np.array(curves)
-                with warnings.catch_warnings():  # grid points before any trial ended are NaN
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    mean = np.nanmean(curves_arr, axis=0)
-                    counts = np.sum(~np.isnan(curves_arr), axis=0)
-                    sd = np.nanstd(curves_arr, axis=0, ddof=1)
-                half = 1.96 * sd / np.sqrt(np.maximum(counts, 1))
-                means.append(mean)
-                ax.plot(grid, mean, color=COLORS[system], lw=1.4, label=LABELS[system])
-                ax.fill_between(grid, mean - half, mean + half, color=COLORS[system], alpha=0.2,
-                                lw=0)  # fmt: skip
                 conv = part.get("steps_to_converge", {}).get(system)
                 at = None if conv is None else conv.get("mean", conv.get("median"))
-                if at is not None:
-                    ax.axvline(at, color=COLORS[system], ls=":", lw=1.0)
-            walk = _budget(config, condition)[1]
-            ax.axvspan(0, walk, color="0.93", zorder=0)
-            ax.text(0.62 * walk, -75, "HEXQ's\nrandom walk", ha="center", va="center",
-                    fontsize=8, color="0.4")  # fmt: skip
-            ax.set_xlim(0, grid[-1])
-            ax.axhline(part["optimal_return"], color="0.6", lw=0.6, ls="--", zorder=0)
-            ax.set_xlabel("Primitive actions")
-            ax.set_ylabel("Mean reward per trial")
+                drawn.append((LABELS[system], COLORS[system], np.array(curves), at))
             n = len(np.unique(col["seed"][in_condition]))
             title = "Deterministic Taxi" if condition == "deterministic" else "Fickle Taxi"
-            ax.set_title(f"{title} — mean of {n} runs ± 95% CI", fontsize=11)
-            ax.xaxis.set_major_formatter(
-                matplotlib.ticker.FuncFormatter(lambda v, _: f"{v / 1000:g}k")
+            written += learning_curves(
+                run_dir,
+                f"learning_curves_{condition}",
+                drawn,
+                grid=grid,
+                walk=_budget(config, condition)[1],
+                optimal=part["optimal_return"],
+                title=f"{title} — mean of {n} runs ± 95% CI",
             )
-            style_curve_axes(ax, means, "steps to converge (dashed: optimal)")
-            for side in ("top", "right"):
-                ax.spines[side].set_visible(False)
-            fig.tight_layout()
-            for ext in ("png", "svg"):
-                path = out / f"learning_curves_{condition}.{ext}"
-                save_figure(fig, path, root=run_dir)
-                written.append(path)
-            plt.close(fig)
-        written += _draw_level1(plt, summary, out)
+        parts = [(c, summary[c]["hexq"]["hierarchy_seed0"]) for c in CONDITIONS
+                 if "hexq" in summary.get(c, {})]  # fmt: skip
+        written += level1(run_dir, parts)
         return written
 
     def console(self, summary: dict[str, Any]) -> str:
@@ -430,56 +403,6 @@ class TaxiHexq(Experiment):
                 f"{LABELS[s]} {'—' if v['median'] is None else format(v['median'], '.3g')}"
                 for s, v in errors))  # fmt: skip
         return "\n".join(lines)
-
-
-def _draw_level1(plt: Any, summary: dict[str, Any], out: Path) -> list[Path]:
-    """The taxi map with HEXQ's level-1 regions (colours) and exits (letters) of seed 0, one
-    panel per condition."""
-    from hrlkit.envs.dietterich_taxi import LOCATION_NAMES, LOCATIONS, MAP
-
-    parts = [(c, summary[c]["hexq"]["hierarchy_seed0"]) for c in CONDITIONS
-             if "hexq" in summary.get(c, {})]  # fmt: skip
-    if not parts:
-        return []
-    letters = {"South": "S", "North": "N", "East": "E", "West": "W", "Pickup": "P",
-               "Putdown": "D"}  # fmt: skip
-    fig, axes = plt.subplots(1, len(parts), figsize=(3.6 * len(parts), 3.9), dpi=150,
-                             squeeze=False)  # fmt: skip
-    for ax, (condition, h) in zip(axes[0], parts, strict=True):
-        level = h["levels"][0]
-        region = np.zeros((5, 5))
-        for g, members in enumerate(level["regions"]):
-            for name in members:
-                region[divmod(int(name), 5)] = g
-        ax.imshow(region, cmap="Pastel1", vmin=0, vmax=8)
-        exits: dict[int, str] = {}
-        for ex in level["exits"]:
-            square = int(ex["state"])
-            exits[square] = exits.get(square, "") + letters[ex["action"]]
-        for square, text in exits.items():
-            row, col = divmod(square, 5)
-            ax.text(col, row + 0.25, text, ha="center", va="center", fontsize=7, color="#b00")
-        for name, (row, col) in zip(LOCATION_NAMES, LOCATIONS, strict=True):
-            ax.text(col, row - 0.2, name, ha="center", va="center", fontsize=10, weight="bold")
-        for row in range(5):  # walls: '|' between two columns of the map
-            for col in range(4):
-                if MAP[1 + row][2 * col + 2] == "|":
-                    ax.plot([col + 0.5, col + 0.5], [row - 0.5, row + 0.5], color="k", lw=2.5)
-        ax.set_xticks([])
-        ax.set_yticks([])
-        n_exits, n_states = len(level["exits"]), level["exit_states"]
-        ax.set_title(f"{condition}: {len(level['regions'])} region(s),\n{n_exits} exits at "
-                     f"{n_states} exit states", fontsize=9)  # fmt: skip
-    fig.suptitle("HEXQ level 1 (taxi square), seed 0; exits: P pickup, D putdown, N/S/E/W moves",
-                 fontsize=8)  # fmt: skip
-    fig.tight_layout()
-    written = []
-    for ext in ("png", "svg"):
-        path = out / f"hierarchy_level1.{ext}"
-        save_figure(fig, path, root=out.parent)
-        written.append(path)
-    plt.close(fig)
-    return written
 
 
 def _complete(result: TaskResult) -> dict[str, np.ndarray]:

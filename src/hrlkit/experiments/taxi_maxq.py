@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import functools
 import json
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal, Self
@@ -41,9 +40,7 @@ from hrlkit.experiments.convergence import (
     convergence,
     convergence_runs,
     learning_curve,
-    style_curve_axes,
 )
-from hrlkit.runner.safeio import save_figure
 
 SYSTEMS = ("flat_q", "maxq_no_abstraction", "maxq_abstraction", "maxq_greedy")
 CONDITIONS = ("deterministic", "fickle")
@@ -265,25 +262,21 @@ class TaxiMaxq(Experiment):
         return summary
 
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
         import pyarrow.parquet as pq
+
+        from hrlkit.plots.taxi_maxq import learning_curves
 
         table = pq.read_table(run_dir / "metrics.parquet")
         col = {
             name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names
         }
         summary = json.loads((run_dir / "summary.json").read_text())
-        out = run_dir / "figures"
         written = []
         for figure, condition, key in (
             ("figure7_deterministic", "deterministic", "steps_to_converge"),
             ("figure8_fickle", "fickle", "steps_to_converge_fickle"),
         ):
-            fig, ax = plt.subplots(figsize=(9.0, 4.2), dpi=150)
-            means = []
+            drawn = []
             in_condition = col["condition"] == condition
             for system in SYSTEMS:
                 rows = in_condition & (col["system"] == system) & col["complete"]
@@ -295,39 +288,18 @@ class TaxiMaxq(Experiment):
                     order = np.argsort(col["episode"][mine])
                     pairs.append((col["step_end"][mine][order], col["reward"][mine][order]))
                 grid, curves = _curves(config, pairs, condition)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    mean = np.nanmean(curves, axis=0)
-                    counts = np.sum(~np.isnan(curves), axis=0)
-                    sd = np.nanstd(curves, axis=0, ddof=1)
-                half = 1.96 * sd / np.sqrt(np.maximum(counts, 1))
-                means.append(mean)
-                ax.plot(grid, mean, color=COLORS[system], lw=1.4, label=LABELS[system])
-                ax.fill_between(
-                    grid, mean - half, mean + half, color=COLORS[system], alpha=0.2, lw=0
-                )
                 conv = summary.get(key, {}).get(system)
-                if conv is not None and _point(conv) is not None:
-                    ax.axvline(_point(conv), color=COLORS[system], ls=":", lw=1.0)
-            ax.set_xlim(0, _grid(config, condition)[-1])
-            ax.axhline(0, color="0.8", lw=0.6, zorder=0)
-            ax.set_xlabel("Primitive actions")
-            ax.set_ylabel("Mean reward per trial")
+                at = None if conv is None else _point(conv)
+                drawn.append((LABELS[system], COLORS[system], grid, curves, at))
             title = "Deterministic Taxi" if condition == "deterministic" else "Fickle Taxi"
             n = len(np.unique(col["seed"][in_condition]))
-            ax.set_title(f"{title} — mean of {n} runs ± 95% CI", fontsize=11)
-            ax.xaxis.set_major_formatter(
-                matplotlib.ticker.FuncFormatter(lambda v, _: f"{v / 1000:g}k")
+            written += learning_curves(
+                run_dir,
+                figure,
+                drawn,
+                xmax=float(_grid(config, condition)[-1]),
+                title=f"{title} — mean of {n} runs ± 95% CI",
             )
-            style_curve_axes(ax, means, "steps to converge")
-            for side in ("top", "right"):
-                ax.spines[side].set_visible(False)
-            fig.tight_layout()
-            for ext in ("png", "svg"):
-                path = out / f"{figure}.{ext}"
-                save_figure(fig, path, root=run_dir)
-                written.append(path)
-            plt.close(fig)
         return written
 
     def console(self, summary: dict[str, Any]) -> str:
