@@ -52,7 +52,6 @@ from hrlkit.experiments.base import (
     claim_lines,
     scalar_sink,
 )
-from hrlkit.runner.safeio import save_figure
 
 # part (a): (system, goal) pairs of Fig. 5
 PLANNING = (("A", "G1"), ("A+H", "G1"), ("H", "G1"), ("A", "G2"), ("A+H", "G2"))
@@ -391,53 +390,26 @@ class FourRooms(Experiment):
         return summary
 
     def figures(self, config: ExperimentConfig, run_dir: Path) -> list[Path]:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from hrlkit.plots import four_rooms as plots
 
         summary = json.loads((run_dir / "summary.json").read_text())
-        out = run_dir / "figures"
         written: list[Path] = []
         planning = summary["planning"]
         if planning:
-            fig, axes = plt.subplots(1, len(planning), figsize=(10.0, 4.0), dpi=150, sharey=True)
-            axes = np.atleast_1d(axes)
-            for ax, (goal, systems) in zip(axes, sorted(planning.items()), strict=True):
-                for system, v in systems.items():
-                    x, y = _grouped(np.asarray(v["curve"]), config.smoothing)
-                    ax.plot(x, y, color=COLORS[system], lw=1.4, label=LABELS[system])
-                ax.axhline(summary["optimal_steps"][goal], color="0.6", ls=":", lw=1.0)
-                ax.set_xscale("log")
-                ax.set_yscale("log")
-                ax.set_xlabel("Episodes")
-                ax.set_title(f"Goal {goal}", fontsize=11)
-                for side in ("top", "right"):
-                    ax.spines[side].set_visible(False)
-            axes[0].set_ylabel("Steps per episode")
-            axes[0].legend(frameon=False, fontsize=8)
-            fig.suptitle(
-                f"SMDP Q-learning, mean of {config.seeds} runs (dotted: optimal)", fontsize=11
-            )
-            fig.tight_layout()
-            written += _save(fig, out / "figure5_smdp_learning")
-            plt.close(fig)
-        written += _sweep_figure(plt, planning_sweeps(config.gamma, config.sweeps), out)
+            panels = []
+            for goal, systems in sorted(planning.items()):
+                curves = [(LABELS[system], COLORS[system],
+                           *_grouped(np.asarray(v["curve"]), config.smoothing))
+                          for system, v in systems.items()]  # fmt: skip
+                panels.append((goal, curves, summary["optimal_steps"][goal]))
+            title = f"SMDP Q-learning, mean of {config.seeds} runs (dotted: optimal)"
+            written += plots.smdp_learning(run_dir, panels, title)
+        written += plots.planning_sweeps(run_dir, planning_sweeps(config.gamma, config.sweeps))
         if summary["intra"]:
-            fig, ax = plt.subplots(figsize=(7.0, 4.2), dpi=150)
-            for system, v in summary["intra"].items():
-                ax.plot(v["episodes"], v["rms_error"], color=COLORS[system], lw=1.4,
-                        label=LABELS[system])  # fmt: skip
-            ax.set_xlabel("Episodes")
-            ax.set_ylabel("RMS error of option values Q(s, o)")
-            ax.set_yscale("log")
-            ax.set_title(f"Learning option values, mean of {config.seeds} runs", fontsize=11)
-            ax.legend(frameon=False, fontsize=8)
-            for side in ("top", "right"):
-                ax.spines[side].set_visible(False)
-            fig.tight_layout()
-            written += _save(fig, out / "intra_option_value_learning")
-            plt.close(fig)
+            curves = [(LABELS[system], COLORS[system], v["episodes"], v["rms_error"])
+                      for system, v in summary["intra"].items()]  # fmt: skip
+            title = f"Learning option values, mean of {config.seeds} runs"
+            written += plots.intra_option_learning(run_dir, curves, title)
         return written
 
     def console(self, summary: dict[str, Any]) -> str:
@@ -518,33 +490,6 @@ def _claims(
     return claims, undecided
 
 
-def _sweep_figure(plt: Any, sweeps: dict[str, dict[str, np.ndarray]], out: Path) -> list[Path]:
-    """The value function after iterations 1, 2, 3, one row per (goal, set), on the map."""
-    from hrlkit.envs.four_rooms import CELLS, MAP
-
-    rows = [(goal, name) for goal, sets in sweeps.items() for name in sets]
-    fig, axes = plt.subplots(len(rows), 4, figsize=(7.5, 1.9 * len(rows)), dpi=150)
-    for r, (goal, name) in enumerate(rows):
-        V = sweeps[goal][name]
-        for c, k in enumerate((1, 2, 3, -1)):
-            grid = np.full((len(MAP), len(MAP[0])), np.nan)
-            for s, (row, col) in enumerate(CELLS):
-                grid[row, col] = V[k][s]
-            ax = axes[r, c]
-            ax.imshow(grid, cmap="viridis", vmin=0.0, vmax=1.0)
-            ax.set_xticks([])
-            ax.set_yticks([])
-            if r == 0:
-                ax.set_title("V*_O" if k == -1 else f"iteration {k}", fontsize=9)
-            if c == 0:
-                ax.set_ylabel(f"{goal}, {name}", fontsize=9)
-    fig.suptitle("Planning with options: synchronous value iteration from V = 0", fontsize=10)
-    fig.tight_layout()
-    paths = _save(fig, out / "figure5_planning_sweeps")
-    plt.close(fig)
-    return paths
-
-
 def _grouped(curve: np.ndarray, group: int) -> tuple[np.ndarray, np.ndarray]:
     """The paper's smoothing: single episodes up to 100, then means over groups of ``group``."""
     head = min(100, len(curve))
@@ -555,16 +500,6 @@ def _grouped(curve: np.ndarray, group: int) -> tuple[np.ndarray, np.ndarray]:
         x.append(start + (len(chunk) + 1) / 2)
         y.append(float(chunk.mean()))
     return np.array(x), np.array(y)
-
-
-def _save(fig: Any, stem: Path) -> list[Path]:
-    """``stem.png`` and ``.svg`` in the figures directory of the run ``stem.parent.parent``."""
-    paths = []
-    for ext in ("png", "svg"):
-        path = stem.with_suffix(f".{ext}")
-        save_figure(fig, path, root=stem.parent.parent)
-        paths.append(path)
-    return paths
 
 
 EXPERIMENT = FourRooms()
