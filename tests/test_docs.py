@@ -143,9 +143,6 @@ def test_every_name_hrlkit_exports_is_on_an_api_page():
         assert f"`{name}`" in index, f"{name} is not listed in docs/api/index.md"
 
 
-@pytest.mark.skipif(
-    not hasattr(hrlkit.QLearning, "evaluate"), reason="the agent protocol (issue 12) has not landed"
-)
 def test_the_readmes_library_in_ten_lines_runs():
     block = (ROOT / "README.md").read_text().split("```python\n", 1)[1].split("```", 1)[0]
     namespace: dict = {}
