@@ -202,3 +202,13 @@ def test_bad_arguments_are_one_line_errors(name: str, kwargs: dict[str, Any], me
 def test_not_a_world_is_refused(name: str) -> None:
     with pytest.raises(ConfigError, match="TabularModel or a Gymnasium env"):
         LEARNERS[name][0]().learn("taxi", 10, seed=0)
+
+
+@pytest.mark.parametrize("name", [n for n in IDS if n not in ("hexq", "nql")])
+def test_reset_false_on_another_world_is_refused(name: str) -> None:
+    # continuing would silently start afresh; HEXQ's hierarchy and NestedQ's features are tied
+    # to their world by construction (their own tests cover that refusal)
+    agent, _ = _learned(name, 0)
+    other = TabularModel.from_gymnasium(gym.make("FrozenLake-v1"))  # 16 states, 4 actions
+    with pytest.raises(ConfigError, match="continue on the same world or learn with reset=True"):
+        agent.learn(other, 10, seed=0, reset=False)

@@ -25,7 +25,7 @@ from hrlkit.core.drivers import (
 )
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy
 from hrlkit.core.model import TabularModel, check_discount
-from hrlkit.core.protocol import check_evaluate, check_learn
+from hrlkit.core.protocol import check_evaluate, check_learn, check_same_world
 from hrlkit.core.schedules import Schedule
 from hrlkit.errors import ConfigError
 
@@ -91,7 +91,9 @@ class TabularLearner:
             type(self).__name__, world, steps, episodes, seed
         )
         spec = self._spec()
-        if reset or self.Q is None or self.Q.shape != shape:
+        if not reset and self.Q is not None:
+            check_same_world(type(self).__name__, self.Q.shape, shape)
+        if reset or self.Q is None:
             self.Q = np.full(shape, float(self.q_init))
             self._visits = np.zeros(shape, dtype=np.int64)
             self._clock = np.zeros(2, dtype=np.int64)

@@ -15,7 +15,7 @@ from hrlkit.core.execution import Engine, engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_action
 from hrlkit.core.kernels import HOT_LOOP, counter_value, learning_rate
 from hrlkit.core.model import TabularModel, check_discount, reachable_states
-from hrlkit.core.protocol import UNLIMITED_STEPS, check_evaluate, check_learn
+from hrlkit.core.protocol import UNLIMITED_STEPS, check_evaluate, check_learn, check_same_world
 from hrlkit.core.schedules import COUNTER, Schedule
 from hrlkit.core.updates import intra_option_q_update, q_update
 from hrlkit.errors import ConfigError
@@ -118,6 +118,7 @@ class SMDPQLearning:
         self.q_init = q_init
         self.primitives = primitives
         self.Q: np.ndarray | None = None
+        self._n_primitives = 0  # the world's actions when Q was made (reset=False checks it)
         self.visits: np.ndarray | None = None  # updates of each (x, u), for per-visit α
         self._clock = np.zeros(2, dtype=np.int64)  # [steps, episodes], kept by reset=False
         self._available = np.zeros((0, 0), dtype=np.bool_)  # the root's choices, from learn
@@ -175,8 +176,11 @@ class SMDPQLearning:
         (S, A), n_steps, n_episodes, rng = check_learn(
             type(self).__name__, world, steps, episodes, seed
         )
+        if not reset and self.Q is not None:
+            check_same_world(type(self).__name__, (self.Q.shape[0], self._n_primitives), (S, A))
         policy, beta, initiation = self._state(world, S, A)
-        if reset or self.Q is None or self.Q.shape != initiation.shape:
+        if reset or self.Q is None:
+            self._n_primitives = A
             self.Q = np.where(initiation, float(self.q_init), -np.inf)
             self.visits = np.zeros(initiation.shape, dtype=np.int64)
             self._clock = np.zeros(2, dtype=np.int64)

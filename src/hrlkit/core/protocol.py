@@ -141,3 +141,13 @@ def cut_episodes(world: Any, max_steps: int) -> Any:
     import gymnasium as gym
 
     return gym.wrappers.TimeLimit(world, max_steps)
+
+
+def check_same_world(learner: str, learned: tuple[int, int], shape: tuple[int, int]) -> None:
+    """``learn(reset=False)`` continues only on a world of the (n_states, n_actions) it learned
+    on; ConfigError otherwise (continuing would silently start afresh)."""
+    if learned != shape:
+        raise ConfigError(
+            f"{learner} learned on {learned[0]} states and {learned[1]} actions; this world has "
+            f"{shape[0]} and {shape[1]}: continue on the same world or learn with reset=True"
+        )

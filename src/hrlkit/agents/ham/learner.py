@@ -44,7 +44,7 @@ from hrlkit.core.execution import Engine, engine
 from hrlkit.core.exploration import EpsilonGreedy, Exploration, Greedy, select_action
 from hrlkit.core.kernels import HOT_LOOP, counter_value, learning_rate
 from hrlkit.core.model import check_discount
-from hrlkit.core.protocol import UNLIMITED_STEPS, check_evaluate, check_learn
+from hrlkit.core.protocol import UNLIMITED_STEPS, check_evaluate, check_learn, check_same_world
 from hrlkit.core.schedules import COUNTER, Schedule
 from hrlkit.core.updates import q_update
 from hrlkit.errors import ConfigError
@@ -215,14 +215,16 @@ class HAMQLearning:
         schedules from the steps, episodes and visits counted so far."""
         (S, A), n_steps, n_episodes, rng = check_learn("HAMQLearning", world, steps, episodes, seed)
         h = self.compiled
-        if reset or h is None or h.action.shape[1] != S or h.action.max() >= A:
+        if not reset and self.Q is not None:
+            check_same_world("HAMQLearning", (self.Q.shape[0], self._n_actions), (S, A))
+        if reset or h is None:
             self.compiled = self.ham.compile(S, A)  # evaluates the HAM's functions over 0..S-1
         h = self.compiled
         E, C = h.n_choice_points, h.max_choices
         if E == 0:
             raise ConfigError("the HAM has no Choose state, so there is nothing to learn")
         valid = np.arange(C)[None, :] < h.n_choices[:, None]
-        if reset or self.Q is None or self.Q.shape != (S, E, C):
+        if reset or self.Q is None:
             self.Q = np.where(np.broadcast_to(valid, (S, E, C)), float(self.q_init), -np.inf)
             self.visits = np.zeros((S, E, C), dtype=np.int64)
             self._clock = np.zeros(2, dtype=np.int64)

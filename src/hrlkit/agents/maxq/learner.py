@@ -69,6 +69,7 @@ from hrlkit.core.protocol import (
     UNLIMITED_STEPS,
     check_evaluate,
     check_learn,
+    check_same_world,
     cut_episodes,
     episode_limit,
 )
@@ -446,12 +447,8 @@ class MAXQQ:
         shape, n_steps, n_episodes, rng = check_learn(name, world, steps, episodes, seed)
         if reset or self._algo is None:
             self._start(*shape)
-        elif shape != self._shape:
-            raise ConfigError(
-                f"{name} learned on {self._shape[0]} states and {self._shape[1]} actions; "
-                f"this world has {shape[0]} and {shape[1]}: continue on the same world or "
-                "learn with reset=True"
-            )
+        else:
+            check_same_world(name, self._shape, shape)
         longest = n_steps if episode_limit(world) is None else min(n_steps, episode_limit(world))
         if longest >= UNLIMITED_STEPS:
             raise ConfigError(
