@@ -11,7 +11,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from hrlkit.envs.animat import PAPER_DOOR
-from hrlkit.runner.safeio import save_figure, write_text
+from hrlkit.runner.safeio import save_png_and_svg, write_text
 
 
 class FigureConfig(Protocol):
@@ -43,12 +43,7 @@ COLOURS = {
 
 
 def _save(fig: Any, out: Path, name: str) -> list[Path]:
-    paths = []
-    for ext in ("png", "svg"):
-        p = out / f"{name}.{ext}"
-        save_figure(fig, p, root=out.parent, dpi=150, bbox_inches="tight")
-        paths.append(p)
-    return paths
+    return save_png_and_svg(fig, out / name, root=out.parent, dpi=150, bbox_inches="tight")
 
 
 def _moving(x: np.ndarray, w: int) -> np.ndarray:

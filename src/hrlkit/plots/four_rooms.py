@@ -4,11 +4,10 @@ experiment computes what is drawn (smoothed curves, value-iteration sweeps) and 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from hrlkit.runner.safeio import save_figure
+from hrlkit.runner.safeio import save_png_and_svg
 
 Curve = tuple[str, str, np.ndarray, np.ndarray]  # label, colour, x, y
 
@@ -38,7 +37,7 @@ def smdp_learning(run_dir: Path, panels: list[tuple[str, list[Curve], float]], t
     axes[0].legend(frameon=False, fontsize=8)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
-    written = _save(fig, run_dir, "figure5_smdp_learning")
+    written = save_png_and_svg(fig, run_dir / "figures" / "figure5_smdp_learning", root=run_dir)
     plt.close(fig)
     return written
 
@@ -72,7 +71,7 @@ def planning_sweeps(run_dir: Path, sweeps: dict[str, dict[str, np.ndarray]]) -> 
                 ax.set_ylabel(f"{goal}, {name}", fontsize=9)
     fig.suptitle("Planning with options: synchronous value iteration from V = 0", fontsize=10)
     fig.tight_layout()
-    written = _save(fig, run_dir, "figure5_planning_sweeps")
+    written = save_png_and_svg(fig, run_dir / "figures" / "figure5_planning_sweeps", root=run_dir)
     plt.close(fig)
     return written
 
@@ -96,15 +95,8 @@ def intra_option_learning(run_dir: Path, curves: list[Curve], title: str) -> lis
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
     fig.tight_layout()
-    written = _save(fig, run_dir, "intra_option_value_learning")
+    written = save_png_and_svg(
+        fig, run_dir / "figures" / "intra_option_value_learning", root=run_dir
+    )
     plt.close(fig)
-    return written
-
-
-def _save(fig: Any, run_dir: Path, name: str) -> list[Path]:
-    written = []
-    for ext in ("png", "svg"):
-        path = run_dir / "figures" / f"{name}.{ext}"
-        save_figure(fig, path, root=run_dir)
-        written.append(path)
     return written

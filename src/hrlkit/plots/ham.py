@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hrlkit.runner.safeio import make_dirs, save_figure
+from hrlkit.runner.safeio import make_dirs, save_png_and_svg
 
 
 def learning_curves(
@@ -40,10 +40,6 @@ def learning_curves(
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
     fig.tight_layout()
-    written = []
-    for ext in ("png", "svg"):
-        path = out / f"learning_curves.{ext}"
-        save_figure(fig, path, root=run_dir)
-        written.append(path)
+    written = save_png_and_svg(fig, out / "learning_curves", root=run_dir)
     plt.close(fig)
     return written

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pyarrow.parquet as pq
 
-from hrlkit.runner.safeio import save_figure
+from hrlkit.runner.safeio import save_png_and_svg
 from hrlkit.runner.store import RunDir
 
 #: The foot's ends along the shank's x axis (m), as in ``envs/assets/standup.xml`` (a test
@@ -21,9 +21,7 @@ HEEL, TOE = -0.06, 0.16
 
 def _save(fig: plt.Figure, out: Path, stem: str) -> list[Path]:
     """``out/stem.png`` and ``.svg``, written inside the run directory ``out.parent``."""
-    paths = [
-        save_figure(fig, out / f"{stem}.{ext}", root=out.parent, dpi=120) for ext in ("png", "svg")
-    ]
+    paths = save_png_and_svg(fig, out / stem, root=out.parent, dpi=120)
     plt.close(fig)
     return paths
 

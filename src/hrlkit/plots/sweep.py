@@ -22,7 +22,7 @@ def draw(summary: dict[str, Any], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hrlkit.runner.safeio import save_figure
+    from hrlkit.runner.safeio import save_png_and_svg
 
     settings, axes = summary["settings"], summary["axes"]
     groups: dict[str, list[str]] = {}
@@ -59,9 +59,6 @@ def draw(summary: dict[str, Any], out: Path) -> list[Path]:
                        bbox_to_anchor=(0.5, 1.12), frameon=False)  # fmt: skip
         fig.suptitle(f"{summary['experiment']}: {group}", y=1.2 if len(keys) > 1 else 1.02)
         stem = "sweep_" + "".join(c if c.isalnum() or c in "._-" else "_" for c in group)
-        for ext in ("png", "svg"):
-            path = out / f"{stem}.{ext}"
-            save_figure(fig, path, root=out.parent, dpi=130, bbox_inches="tight")
-            paths.append(path)
+        paths += save_png_and_svg(fig, out / stem, root=out.parent, dpi=130, bbox_inches="tight")
         plt.close(fig)
     return paths

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from hrlkit.plots.taxi import curve_with_band, style_curve_axes, thousands
-from hrlkit.runner.safeio import save_figure
+from hrlkit.runner.safeio import save_png_and_svg
 
 
 def learning_curves(
@@ -50,7 +50,7 @@ def learning_curves(
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
     fig.tight_layout()
-    written = _save(fig, run_dir, name)
+    written = save_png_and_svg(fig, run_dir / "figures" / name, root=run_dir)
     plt.close(fig)
     return written
 
@@ -100,15 +100,6 @@ def level1(run_dir: Path, parts: list[tuple[str, dict[str, Any]]]) -> list[Path]
     fig.suptitle("HEXQ level 1 (taxi square), seed 0; exits: P pickup, D putdown, N/S/E/W moves",
                  fontsize=8)  # fmt: skip
     fig.tight_layout()
-    written = _save(fig, run_dir, "hierarchy_level1")
+    written = save_png_and_svg(fig, run_dir / "figures" / "hierarchy_level1", root=run_dir)
     plt.close(fig)
-    return written
-
-
-def _save(fig: Any, run_dir: Path, name: str) -> list[Path]:
-    written = []
-    for ext in ("png", "svg"):
-        path = run_dir / "figures" / f"{name}.{ext}"
-        save_figure(fig, path, root=run_dir)
-        written.append(path)
     return written

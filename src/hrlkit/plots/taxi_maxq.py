@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from hrlkit.plots.taxi import curve_with_band, style_curve_axes, thousands
-from hrlkit.runner.safeio import save_figure
+from hrlkit.runner.safeio import save_png_and_svg
 
 
 def learning_curves(
@@ -43,10 +43,6 @@ def learning_curves(
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
     fig.tight_layout()
-    written = []
-    for ext in ("png", "svg"):
-        path = run_dir / "figures" / f"{name}.{ext}"
-        save_figure(fig, path, root=run_dir)
-        written.append(path)
+    written = save_png_and_svg(fig, run_dir / "figures" / name, root=run_dir)
     plt.close(fig)
     return written

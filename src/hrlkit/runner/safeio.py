@@ -247,6 +247,13 @@ def save_figure(fig: Any, path: Path, *, root: Path | None = None, **savefig: An
     return path
 
 
+def save_png_and_svg(fig: Any, stem: Path, *, root: Path, **savefig: Any) -> list[Path]:
+    """``stem.png`` and ``stem.svg`` through :func:`save_figure` (every figure of a run is
+    written in both formats), inside the run directory ``root``."""
+    return [save_figure(fig, stem.with_name(f"{stem.name}.{ext}"), root=root, **savefig)
+            for ext in ("png", "svg")]  # fmt: skip
+
+
 def remove_stale_temporaries(root: Path) -> int:
     """Delete the temporary files a killed writer left in ``root`` (not following links)."""
     removed = 0
